@@ -80,6 +80,10 @@ class FarFieldOptions:
         static_solver: for the preload: "direct" (MUMPS LU), "cg" (CG + GAMG, rtol 1e-12) or
             "auto" (direct below 20 000 dofs, else cg; MUMPS took 109 s against 5.6 s for CG
             on 90k dofs, 3-D).
+        cell_weight: fn(points (k, dim)) -> (k,), a weight per cell (taken at its midpoint)
+            on mass and stiffness: the far field's share alpha of a transition band.
+        stiffness_weight: the same for the stiffness alone (default: cell_weight); the
+            coupling calibrates it so that a uniform stress is an equilibrium.
     """
 
     rollers: tuple[tuple[str, int], ...] | None = None
@@ -88,6 +92,7 @@ class FarFieldOptions:
     cfl_safety: float = DEFAULT_CFL_SAFETY
     static_solver: str = "auto"
     cell_weight: Callable | None = None
+    stiffness_weight: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -287,7 +292,8 @@ class FarField:
         self.options = FarFieldOptions(rollers=tuple(rollers), absorbing=tuple(absorbing),
                                        fixed=tuple(opts.fixed), cfl_safety=opts.cfl_safety,
                                        static_solver=opts.static_solver,
-                                       cell_weight=opts.cell_weight)
+                                       cell_weight=opts.cell_weight,
+                                       stiffness_weight=opts.stiffness_weight)
         extra = {_SUPPORT: support} if (rec is not None and len(support)) else {}
         has_support = self.comm.bcast(bool(extra), root=0)
         dm = build_distributed_mesh(rec, self.comm, extra_facet_groups=extra)
@@ -353,16 +359,24 @@ class FarField:
         u, w = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
         # an optional weight per cell (cell midpoint) on stiffness and mass: the far field's
         # share alpha of a transition band that it overlaps with another discretisation
-        weight = 1.0
-        if self.options.cell_weight is not None:
-            W = fem.FunctionSpace(msh, ("DG", 0))
-            self._cell_weight = fem.Function(W, name="cell_weight")
-            fn = self.options.cell_weight
-            self._cell_weight.interpolate(lambda x: np.asarray(fn(x[:d].T), dtype=np.float64))
-            weight = self._cell_weight
-        self._a = fem.form(weight * ufl.inner(self._sigma(u), ufl.sym(ufl.grad(w))) * ufl.dx)
+        weight = self._dg0_weight(self.options.cell_weight, "cell_weight")
+        k_weight = weight
+        if self.options.stiffness_weight is not None:
+            k_weight = self._dg0_weight(self.options.stiffness_weight, "stiffness_weight")
+        self._a = fem.form(k_weight * ufl.inner(self._sigma(u), ufl.sym(ufl.grad(w))) * ufl.dx)
         one = ufl.as_vector([1.0] * d)
         self._mass_form = fem.form(weight * self._rho * ufl.inner(one, w) * ufl.dx)
+
+    def _dg0_weight(self, fn, name):
+        """A DG0 coefficient from fn(points (k, dim)) -> (k,) at cell midpoints, or 1.0."""
+        if fn is None:
+            return 1.0
+        W = fem.FunctionSpace(self.mesh, ("DG", 0))
+        f = fem.Function(W, name=name)
+        d = self.dim
+        f.interpolate(lambda x: np.asarray(fn(x[:d].T), dtype=np.float64))
+        setattr(self, "_" + name, f)
+        return f
 
     def _sigma(self, u):
         eps = ufl.sym(ufl.grad(u))
@@ -422,7 +436,9 @@ class FarField:
         for g in self.options.fixed:
             free[self._group_marker(g), :] = 0.0
         self._free = free
-        self._inv_m = np.where(free.ravel() > 0, 1.0 / np.repeat(self._m_node, d), 0.0)
+        m = np.repeat(self._m_node, d)
+        # a node without mass yet (a transition band adds it with add_lumped_mass) gets none
+        self._inv_m = np.divide(1.0, m, out=np.zeros_like(m), where=(free.ravel() > 0) & (m > 0))
 
     def _build_dashpots(self):
         d, mat = self.dim, self.material
@@ -824,6 +840,52 @@ class FarField:
                              bottom_reaction=float(glob[2]), max_settlement=float(settle),
                              residual=float(math.sqrt(glob[0] / max(glob[1], 1e-300))),
                              solver_iterations=int(its))
+
+    def set_initial_stress(self, stress: Callable, gravity: Sequence[float] | None = None,
+                           absorbing_traction: bool = True) -> None:
+        """Start from u = 0, v = 0 with an initial (pre)stress sigma0 in place of a preload.
+
+        The constant force becomes f_c = -int w_K sigma0 : grad(phi) dx + int w_M rho g .
+        phi dx (+ int sigma0 n . phi ds on the absorbing groups, so that the dashpot boundary
+        holds the static state), w_K and w_M the stiffness and mass weights; the internal
+        force is sigma0 + C : eps(u). The strain energy reported is 1/2 u.K u - f_c.u (the
+        potential of the constant forces included), zero at the start.
+
+        Args:
+            stress: fn(points (k, dim)) -> (k, dim, dim) [Pa]; represented in P1 (exact for
+                a stress linear in x, such as a geostatic one).
+            gravity: (dim,) [m/s^2] or None.
+            absorbing_traction: add the traction sigma0 n on the absorbing groups.
+        """
+        d = self.dim
+        T = fem.TensorFunctionSpace(self.mesh, ("Lagrange", 1))
+        sig0 = fem.Function(T)
+        sig0.interpolate(lambda x: np.asarray(stress(x[:d].T), dtype=np.float64)
+                         .reshape(-1, d * d).T)
+        w = ufl.TestFunction(self.V)
+        kw = (self._stiffness_weight if self.options.stiffness_weight is not None
+              else self._cell_weight if self.options.cell_weight is not None else 1.0)
+        mw = self._cell_weight if self.options.cell_weight is not None else 1.0
+        form = -kw * ufl.inner(sig0, ufl.grad(w)) * ufl.dx
+        if gravity is not None:
+            gv = fem.Constant(self.mesh, PETSc.ScalarType(tuple(float(g) for g in gravity)))
+            form = form + mw * self._rho * ufl.inner(gv, w) * ufl.dx
+        if absorbing_traction and self.options.absorbing:
+            n = ufl.FacetNormal(self.mesh)
+            form = form + ufl.inner(sig0 * n, w) * self._ds(list(self.options.absorbing))
+        f_c = self._assemble_vector(fem.form(form))
+        self._f_const[:] = f_c
+        self._u_ref[:] = 0.0
+        self._ku_ref[:] = 2.0 * f_c   # strain sum 1/2 u.(K u - 2 f_c) = 1/2 u.K u - f_c.u
+        self.u.x.array[:] = 0.0
+        self.v.x.array[:] = 0.0
+        self._dt_prev = 0.0
+        self._absorbed = 0.0
+        self._work = 0.0
+        self._f_ext_all[:] = 0.0
+        self._dirty = True
+        self.sync_ghosts()
+        self._update_energies_at_rest()
 
     # ------------------------------------------------------------------ stress
     def stresses(self, nodes) -> np.ndarray:

@@ -1,11 +1,11 @@
 """Transition band in a 2-D column (plane strain, rollers on the sides): an SPH column on top
-of a FE column of the same material, overlapping in a band of 6 spacings.
+of a FE column of the same material, overlapping in a band of 6 spacings (docs/coupling.md).
 
-References: (1) patch test -- a uniform stress is an equilibrium of the coupled model
-(consistency: the weights 1 - alpha and alpha add up to 1), nothing moves; (2) d'Alembert --
-a one-way P pulse sent from the SPH side crosses the interface with the analytic transmission
-coefficient 1 (same material) and reflects less than 1% of its energy; (3) conservation of
-momentum along the column.
+References: (1) patch test -- a uniform stress is an equilibrium of the coupled model,
+nothing moves (consistency); (2) d'Alembert -- a one-way P pulse sent from the SPH side
+crosses the interface with the analytic transmission coefficient 1 (same material on both
+sides) and reflects less than 1% of its energy; (3) conservation of linear momentum and of
+energy (no dissipation: artificial viscosity off, free ends), also over repeated crossings.
 """
 import numpy as np
 import pytest
@@ -13,21 +13,21 @@ import pytest
 from coupling.far_field import FarFieldStep, FarFieldTimeStep
 from coupling.loop import Simulation
 from coupling.plan import build_plan
-from coupling.transition import BandForcesToFarField, BandKinematics, TransitionBand
+from coupling.transition import BandForcesToFarField, BandKinematics, couple_far_field
 from tests.helpers import simulation
 
 DX = 0.02
 WIDTH = 4 * DX
-L_FE = 1.0             # FE column x in [0, L_FE]
-BAND = 6 * DX          # alpha rises from 0 to 1 over the band
+L_FE = 3.0             # FE column x in [0, L_FE]
+BAND = 6 * DX          # alpha falls from 1 to 0 over the band
 ZONE = 3 * DX          # beyond the kernel support 2.4 dx: alpha = 0 inside, 1 outside
 SPH_START = L_FE - 2 * ZONE - BAND   # SPH column x in [SPH_START, L]
-L = 2.0
+L = 5.0
 RHO, E, NU = 2000.0, 5.0e7, 0.25
 
 
 def coupled_column():
-    from fem.elastodynamics import FarField, FarFieldOptions
+    from fem.elastodynamics import FarFieldOptions
     from fem.material import ElasticMaterial
     import meshes
     raw = {
@@ -47,52 +47,137 @@ def coupled_column():
         return np.clip((L_FE - ZONE - x[:, 0]) / BAND, 0.0, 1.0)
     rec = meshes.build_bar_mesh(length=L_FE, width=WIDTH, size=DX, structured=False)
     mat = ElasticMaterial.from_young(RHO, E, NU)
-    ff = FarField(rec, mat, FarFieldOptions(rollers=(("sides", 1),), absorbing=(),
-                                            cell_weight=alpha))
-    band = TransitionBand(ps, ff, alpha, np.zeros(2), inside=lambda x: x[:, 0] < L_FE)
+    ff, band, report = couple_far_field(
+        sph_only.ctx, sph_only.plan.stages, rec, mat,
+        FarFieldOptions(rollers=(("sides", 1),), absorbing=()), alpha,
+        lambda x: x[:, 0] < L_FE, np.zeros(2), interface_groups=("right_end",))
     stages = list(sph_only.plan.stages) + [
         FarFieldTimeStep(ff), BandForcesToFarField(band),
         FarFieldStep(ff, {}, None, coupled=True), BandKinematics(band)]
     sim = Simulation(sph_only.scene, build_plan(stages), ps, sph_only.materials,
                      sph_only.index, far_field=ff)
-    return sim, ff, band, mat
+    return sim, ff, band, mat, report
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured: after 5 steps the band moves at 4% (SPH) and 5% (FE) of the wave's particle "
-    "velocity; the SPH sums and the FE integrals discretise grad(alpha) sigma differently "
-    "(cubic-spline lattice sums are off by ~1%), so the two halves do not cancel exactly: "
-    "see docs/coupling.md"))
-def test_patch_uniform_stress_is_an_equilibrium():
-    """Consistency: a uniform compression along the column, set as the SPH stresses and as
-    the FE displacement field, is an equilibrium away from the unloaded free ends: band
-    particles, SPH particles and FE nodes there stay at rest to round-off."""
-    sim, ff, band, mat = coupled_column()
+def set_uniaxial_strain(sim, mat, strain):
+    """SPH stress, density and sound speed of a uniaxial strain field along x (plane strain;
+    pressure from the density, p = -K ln(rho / rho0), as the elastic model has it)."""
     ps = sim.particles
-    strain = -1e-4
-    sxx = mat.p_wave_modulus * strain
-    syy = mat.lame_lambda * strain
-    p = -(sxx + 2 * syy) / 3.0
     n = ps.n_real
+    K = sim.materials["m"].bulk_modulus
+    p = -K * strain
     ps.p[:n] = p
     ps.s[:n] = 0.0
-    ps.s[:n, 0, 0] = sxx + p
-    ps.s[:n, 1, 1] = syy + p
-    ps.s[:n, 2, 2] = syy + p
-    ps.rho[:n] = RHO * np.exp(p / sim.materials["m"].bulk_modulus)
+    ps.s[:n, 0, 0] = mat.p_wave_modulus * strain + p
+    ps.s[:n, 1, 1] = mat.lame_lambda * strain + p
+    ps.s[:n, 2, 2] = mat.lame_lambda * strain + p
+    ps.rho[:n] = RHO * np.exp(-strain)
     ps.c[:n] = np.sqrt(mat.p_wave_modulus / ps.rho[:n])
-    ff.set_state(displacement=lambda x: np.column_stack([strain * x[:, 0], 0.0 * x[:, 1]]))
+
+
+def test_patch_uniform_stress_is_an_equilibrium():
+    """Consistency: a uniform compression along the column, the SPH stresses and the FE
+    initial stress, is an equilibrium away from the unloaded free ends: band particles, SPH
+    particles and FE nodes there stay at rest to round-off. (Without the calibration of the
+    band weights the band moved at 4-5% of the wave's particle velocity in five steps.)"""
+    sim, ff, band, mat, report = coupled_column()
+    assert report.imbalance_before > 0.1 and report.imbalance_after < 1e-12, report.lines()
+    ps = sim.particles
+    n = ps.n_real
+    strain = -1e-4
+    set_uniaxial_strain(sim, mat, np.full(n, strain))
+    ps.rho[:n] = RHO   # the reference configuration with a prestress, as the FE has it
+    sigma = np.diag([mat.p_wave_modulus * strain, mat.lame_lambda * strain])
+    ff.set_initial_stress(lambda x: np.broadcast_to(sigma, (x.shape[0], 2, 2)))
     # stress update stays out: an equilibrium of the rates is the claim under test
     sim.pre = [st for st in sim.pre if st.name not in ("ElasticStress", "DensityUpdate")]
     for _ in range(5):
         sim.step()
     # the free ends (x = 0 and x = L) are not loaded: their disturbance has travelled
-    # c t ~ 0.04 m; everything farther from them, band included, must be at rest
-    v_scale = abs(strain) * np.sqrt(mat.p_wave_modulus / RHO)
+    # c t ~ 0.02 m; everything farther from them, band included, must be at rest
+    v_scale = abs(strain) * mat.p_wave_speed
     away = ps.x[:n, 0] < L - 0.1
     v_sph = np.abs(ps.v[:n][away]).max()
     nodes = np.arange(ff.num_owned_nodes)
     x_fe = ff.positions(nodes)[:, 0]
     v_fe = np.abs(ff.velocities(nodes)[x_fe > 0.1]).max()
-    print(v_sph / v_scale, v_fe / v_scale)
-    assert v_sph < 1e-10 * v_scale and v_fe < 1e-10 * v_scale
+    assert v_sph < 1e-10 * v_scale and v_fe < 1e-10 * v_scale, (v_sph / v_scale, v_fe / v_scale)
+
+
+def one_way_pulse(sim, mat, x0, width, eps0):
+    """A compression pulse eps(x) = -eps0 exp(-((x - x0)/width)^2) moving towards -x:
+    u = f(x + c t), so v = c eps (d'Alembert)."""
+    ps = sim.particles
+    n = ps.n_real
+    eps = -eps0 * np.exp(-((ps.x[:n, 0] - x0) / width) ** 2)
+    set_uniaxial_strain(sim, mat, eps)
+    ps.v[:n, 0] = mat.p_wave_speed * eps
+
+
+def test_p_pulse_crosses_with_analytic_transmission_and_little_reflection():
+    """d'Alembert: a one-way pulse of about 40 spacings from the SPH side into the FE side,
+    same material: transmitted amplitude at an FE receiver within 5% of the incident one
+    (transmission coefficient 1), reflected energy below 1% of the incident; linear momentum
+    of particles plus nodes conserved to 1e-12 relative (no external force along x)."""
+    sim, ff, band, mat, _ = coupled_column()
+    ps = sim.particles
+    n = ps.n_real
+    x0, width, eps0 = 4.0, 0.2, 1e-4
+    one_way_pulse(sim, mat, x0, width, eps0)
+    c = mat.p_wave_speed
+    free = ps.free[:n].astype(bool)
+
+    def free_kinetic():
+        return 0.5 * np.sum(ps.m[:n][free] * np.sum(ps.v[:n][free] ** 2, axis=1))
+    incident = free_kinetic()   # half of the incident energy (a one-way wave: KE = SE)
+    nodes = np.arange(ff.num_owned_nodes)
+    receiver = nodes[np.abs(ff.positions(nodes)[:, 0] - 1.6) < 1e-9]
+    assert receiver.size >= 2
+    p0 = sim.record()["momentum_x"]
+    scale = np.sum(ps.m[:n][free] * np.abs(ps.v[:n][free, 0]))
+    peak = 0.0
+    while sim.ctx.time < (x0 - 1.0) / c:
+        sim.step()
+        peak = max(peak, -float(ff.velocities(receiver)[:, 0].mean()))
+    transmitted = peak / (c * eps0)
+    reflected = free_kinetic() / incident   # what is left on the SPH side moves back
+    p1 = sim.record()["momentum_x"]
+    assert abs(transmitted - 1.0) < 0.05, transmitted
+    assert reflected < 0.01, reflected
+    assert abs(p1 - p0) < 1e-12 * scale, (p1 - p0) / scale
+
+
+def crossings_energy(n_crossings):
+    """Largest rise of the total energy over its initial value, relative to it, while a
+    velocity pulse (two halves, both ends free, no dissipation) crosses the interface
+    n_crossings times in all."""
+    sim, ff, band, mat, _ = coupled_column()
+    ps = sim.particles
+    n = ps.n_real
+    x_start = 4.0
+    ps.v[:n, 0] = -1e-2 * np.exp(-((ps.x[:n, 0] - x_start) / 0.2) ** 2)
+    c = mat.p_wave_speed
+    # the halves cross at x ~ 2.9 after travelling 1.1 m (the -x half) and 2 (5 - 4) + 1.1 m
+    # (the +x half, reflected at the free end); then every 2 x 5 m each
+    times = sorted([(1.1 + 10.0 * k) / c for k in range(n_crossings)]
+                   + [(3.1 + 10.0 * k) / c for k in range(n_crossings)])[:n_crossings]
+    e0 = sim.record()["total_energy"]
+    rise = 0.0
+    while sim.ctx.time < times[-1] + 0.5 / c:
+        sim.step()
+        if sim.ctx.step % 10 == 0:
+            rise = max(rise, sim.record()["total_energy"] - e0)
+    return rise / e0
+
+
+def test_pulse_crossing_twice_creates_no_energy():
+    """Energy conservation (fast version of the ten crossings): total energy never above
+    its initial value by more than 0.5%."""
+    assert crossings_energy(2) < 0.005
+
+
+@pytest.mark.long
+def test_pulse_crossing_ten_times_creates_no_energy():
+    """Energy conservation over ten crossings of the interface (the issue's test): total
+    energy never above its initial value by more than 0.5%."""
+    assert crossings_energy(10) < 0.005

@@ -49,3 +49,32 @@ def test_locate_gives_p1_weights_that_reproduce_linear_fields():
     for r, nd, w in zip(rows, nodes, weights):
         assert w.sum() == pytest.approx(1.0, abs=1e-12) and w.min() >= 0
         assert np.allclose(w @ xref[nd], pts[r], atol=1e-12)
+
+
+def test_stiffness_weight_scales_stiffness_alone():
+    """stiffness_weight = 0.5 with no cell_weight: the mass is unchanged, the strain energy
+    of the same displacement halves."""
+    full, half = _bar(), _bar(stiffness_weight=lambda x: np.full(len(x), 0.5))
+    nodes = np.arange(full.num_owned_nodes)
+    assert half.masses(nodes).sum() == pytest.approx(full.masses(nodes).sum(), rel=1e-12)
+    for ff in (full, half):
+        ff.set_state(displacement=lambda x: np.column_stack([1e-4 * np.sin(3 * x[:, 0]), 0 * x[:, 1]]))
+    assert half.energies.strain == pytest.approx(0.5 * full.energies.strain, rel=1e-12)
+
+
+def test_initial_stress_is_an_equilibrium_of_the_interior():
+    """Divergence-free prestress (uniform): the interior and roller nodes are in equilibrium
+    to round-off (P1 integrates it exactly); only the unloaded ends move. Strain energy
+    starts at zero."""
+    ff = _bar()
+    sigma = np.array([[-3e4, 0.0], [0.0, -1e4]])
+    ff.set_initial_stress(lambda x: np.broadcast_to(sigma, (x.shape[0], 2, 2)))
+    assert ff.energies.strain == 0.0
+    for _ in range(3):
+        ff.step(0.5 * ff.critical_time_step())
+    nodes = np.arange(ff.num_owned_nodes)
+    x = ff.positions(nodes)[:, 0]
+    v = np.abs(ff.velocities(nodes))
+    interior = (x > 0.2) & (x < 0.8)
+    assert v[interior].max() < 1e-12 * v.max()
+    assert v.max() > 0.0

@@ -1,0 +1,99 @@
+"""The transition band's geometry and calibration pieces (coupling/transition.py), each
+against its definition."""
+import numpy as np
+import pytest
+from scipy import sparse
+
+import meshes
+from coupling.transition import (boundary_equations, calibrate_band_weights,
+                                 fe_unit_stress_matrix, lattice_traction_factor,
+                                 locate_in_mesh, simplex_gradients, unit_stress_forces)
+from tests.helpers import elastic_column, simulation
+
+
+def _mesh():
+    return meshes.build_bar_mesh(length=1.0, width=0.2, size=0.05, structured=False)
+
+
+def test_simplex_gradients_sum_to_zero_and_measures_add_up():
+    """sum_a grad N_a = 0 (partition of unity); the cell measures add up to the area; the
+    gradients differentiate a linear field exactly."""
+    rec = _mesh()
+    measure, grad = simplex_gradients(rec.points, rec.cells)
+    assert np.abs(grad.sum(axis=1)).max() < 1e-10
+    assert measure.sum() == pytest.approx(0.2, rel=1e-12)
+    f = 3.0 * rec.points[:, 0] - 2.0 * rec.points[:, 1]
+    g = np.einsum("ca,cad->cd", f[rec.cells], grad)
+    assert np.allclose(g, [3.0, -2.0], atol=1e-10)
+
+
+def test_locate_in_mesh_reproduces_linear_fields_and_flags_outside():
+    rec = _mesh()
+    pts = np.array([[0.123, 0.05], [0.5, 0.17], [0.97, 0.01], [1.5, 0.1]])
+    cell, w = locate_in_mesh(pts, rec.points, rec.cells)
+    assert list(cell[:3] >= 0) == [True] * 3 and cell[3] == -1
+    x = np.einsum("pa,pad->pd", w[:3], rec.points[rec.cells[cell[:3]]])
+    assert np.allclose(x, pts[:3], atol=1e-12)
+
+
+def test_boundary_equations_keep_interior_interface_and_roller_tangents():
+    rec = _mesh()
+    keep = boundary_equations(rec.points, rec.cells, [(rec.facet_groups["sides"], 1)],
+                              rec.facet_groups["right_end"])
+    x, y = rec.points[:, 0], rec.points[:, 1]
+    interior = (x > 1e-9) & (x < 1 - 1e-9) & (y > 1e-9) & (y < 0.2 - 1e-9)
+    assert keep[interior].all()
+    side = (x > 1e-9) & (x < 1 - 1e-9) & ((y < 1e-9) | (y > 0.2 - 1e-9))
+    assert keep[side, 0].all() and not keep[side, 1].any()
+    left = x < 1e-9
+    assert not keep[left].any()
+    right = (x > 1 - 1e-9) & (y > 1e-9) & (y < 0.2 - 1e-9)
+    assert keep[right].all()
+
+
+def test_fe_unit_stress_matrix_is_the_integral_of_alpha_grad_n():
+    """A alpha = int alpha grad N_a: zero at interior nodes for alpha = 1, and its sum over
+    all nodes vanishes for any alpha (sum_a grad N_a = 0)."""
+    rec = _mesh()
+    A = fe_unit_stress_matrix(rec.points, rec.cells)
+    f = (A @ np.ones(rec.cells.shape[0])).reshape(-1, 2)
+    keep = boundary_equations(rec.points, rec.cells, [])
+    assert np.abs(f[keep.all(axis=1)]).max() < 1e-14
+    alpha = np.random.default_rng(1).random(rec.cells.shape[0])
+    assert np.abs((A @ alpha).reshape(-1, 2).sum(axis=0)).max() < 1e-14
+
+
+def test_calibrate_band_weights_solves_a_feasible_system_within_bounds():
+    """A small system with a known solution inside the bounds: the imbalance goes to
+    round-off and the weights stay in [0, 1.5]."""
+    rng = np.random.default_rng(2)
+    A = sparse.csr_matrix(rng.random((6, 10)))
+    B = sparse.csr_matrix(rng.random((6, 8)))
+    alpha_true, w = rng.uniform(0.2, 0.8, 10), rng.uniform(0.2, 0.8, 8)
+    target_alpha = alpha_true.copy()
+    # make the system consistent at alpha_true: shift B w onto A alpha_true
+    b_vec = A @ target_alpha
+    B = sparse.csr_matrix(np.column_stack([B.toarray(), b_vec - B @ w]))
+    w = np.append(w, 1.0)
+    alpha0 = np.clip(alpha_true + rng.normal(0, 0.05, 10), 0, 1)
+    keep = np.ones(6, dtype=bool)
+    a, w_out, before, after = calibrate_band_weights(A, B, alpha0, w, keep,
+                                                     np.ones(10, bool), np.zeros(9, bool))
+    assert before > 1e-3 and after < 1e-12
+    assert a.min() >= 0.0 and a.max() <= 1.5
+    assert np.array_equal(w_out, w)
+
+
+def test_lattice_traction_factor_is_the_free_end_traction_of_a_unit_stress():
+    """b from the shape matrix equals the force per unit stress and width that an SPH
+    column's free end feels (the traction the lattice carries): the two are independent
+    lattice sums of the same kernel."""
+    sim = simulation(elastic_column(length=0.6, width=0.08, spacing=0.02))
+    ps = sim.particles
+    G = unit_stress_forces(sim.ctx, sim.plan.stages)
+    from sph.stages import MomentumAndEnergy
+    kernel = next(st for st in sim.plan.stages if isinstance(st, MomentumAndEnergy)).kernel
+    b = lattice_traction_factor(kernel, ps)
+    top = ps.x[:ps.n_real, 1] > 0.45
+    assert 0.98 < b < 1.0
+    assert -G[top, 1].sum() / 0.08 == pytest.approx(b, rel=1e-6)
