@@ -129,7 +129,7 @@ def calibrate_band_weights(fe_matrix, sph_matrix, alpha, weight, keep, vary_cell
         lo = np.concatenate([-alpha_out[cv], -w_out[pv]])
         hi = np.concatenate([1.5 - alpha_out[cv], 1.5 * w_max - w_out[pv]])
         sol = lsq_linear(system, r0, bounds=(lo, hi), method="trf", tol=1e-12,
-                         lsmr_tol="auto", max_iter=5000).x
+                         lsmr_tol="auto", max_iter=300).x
         # polish on the weights off their bounds (trf converges slowly near the end): a
         # least-squares step on those, shortened to stay within the bounds
         for _ in range(30):
@@ -315,6 +315,8 @@ class BandForcesToFarField(Stage):
     def __call__(self, ctx):
         b, ps = self.band, ctx.particles
         idx = b.index
+        if ctx.step == 0:   # the velocities the run starts from (BandKinematics needs them)
+            b._v_previous[:] = ps.v[idx]
         b._force[:] = ps.m[idx, None] * (ps.dv_dt[idx] - b.alpha[:, None] * b.gravity)
         b._nodal[:] = 0.0
         scatter_band_forces(b._force, b.rows, b.weights, b._nodal)

@@ -1,0 +1,71 @@
+"""A free-floating 2-D body, half FE half SPH, overlapping in a transition band: no gravity,
+no boundary, no dissipation, set moving and spinning.
+
+References: conservation of linear momentum (Newton's third law holds pair by pair and the
+shape functions are a partition of unity: total momentum of particles plus nodes constant
+to 1e-12 relative over 2000 steps) and of energy (no dissipation: drift below 0.5%)."""
+import numpy as np
+
+from coupling.far_field import FarFieldStep, FarFieldTimeStep
+from coupling.loop import Simulation
+from coupling.plan import build_plan
+from coupling.transition import BandForcesToFarField, BandKinematics, couple_far_field
+from tests.helpers import simulation
+
+DX = 0.02
+L_FE, WIDTH, L = 0.5, 0.2, 1.0
+BAND, ZONE = 6 * DX, 3 * DX
+RHO, E, NU = 2000.0, 5.0e7, 0.25
+V, OMEGA, CENTRE = np.array([0.5, 0.2]), 0.2, np.array([0.5, 0.1])
+
+
+def rigid_velocity(x):
+    r = x - CENTRE
+    return np.column_stack([V[0] - OMEGA * r[:, 1], V[1] + OMEGA * r[:, 0]])
+
+
+def test_free_body_conserves_momentum_and_energy():
+    from fem.elastodynamics import FarFieldOptions
+    from fem.material import ElasticMaterial
+    import meshes
+    raw = {
+        "dimension": 2, "run": {"end_time": 1.0, "cfl": 0.3},
+        "sph": {"spacing": DX, "neighbour_skin": 0.0,
+                "artificial_viscosity": {"alpha": 0.0, "beta": 0.0}},
+        "materials": {"m": {"model": "elastic", "density": RHO, "youngs_modulus": E,
+                            "poisson_ratio": NU}},
+        "bodies": [{"material": "m", "shape": "box", "min": [L_FE - 2 * ZONE - BAND, 0.0],
+                    "max": [L, WIDTH]}],
+    }
+    sph_only = simulation(raw)
+    ps = sph_only.particles
+    n = ps.n_real
+
+    def alpha(x):
+        return np.clip((L_FE - ZONE - x[:, 0]) / BAND, 0.0, 1.0)
+    rec = meshes.build_bar_mesh(length=L_FE, width=WIDTH, size=DX, structured=False)
+    mat = ElasticMaterial.from_young(RHO, E, NU)
+    ff, band, _ = couple_far_field(sph_only.ctx, sph_only.plan.stages, rec, mat,
+                                   FarFieldOptions(rollers=(), absorbing=()), alpha,
+                                   lambda x: x[:, 0] < L_FE, np.zeros(2),
+                                   interface_groups=("right_end",))
+    ps.v[:n] = rigid_velocity(ps.x[:n])
+    ff.set_state(velocity=rigid_velocity)
+    stages = list(sph_only.plan.stages) + [
+        FarFieldTimeStep(ff), BandForcesToFarField(band),
+        FarFieldStep(ff, {}, None, coupled=True), BandKinematics(band)]
+    sim = Simulation(sph_only.scene, build_plan(stages), ps, sph_only.materials,
+                     sph_only.index, far_field=ff)
+    row = sim.record()
+    p0 = np.array([row["momentum_x"], row["momentum_y"]])
+    e0 = row["total_energy"]
+    drift, dp = 0.0, 0.0
+    for k in range(2000):
+        sim.step()
+        if k % 20 == 19:
+            row = sim.record()
+            dp = max(dp, np.linalg.norm([row["momentum_x"], row["momentum_y"]] - p0))
+            drift = max(drift, abs(row["total_energy"] - e0))
+    assert np.linalg.norm(p0) > 0 and e0 > 0
+    assert dp < 1e-12 * np.linalg.norm(p0), dp / np.linalg.norm(p0)
+    assert drift < 0.005 * e0, drift / e0
