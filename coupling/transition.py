@@ -30,6 +30,10 @@ from scipy.spatial import cKDTree
 from sph.kernels import kernel_derivative, kernel_support
 from sph.stages import MomentumAndEnergy, Stage, refresh_ghosts
 
+from .far_field import FarFieldStep, FarFieldTimeStep
+from .loop import Simulation
+from .plan import build_plan
+
 
 @njit(cache=True)
 def scatter_band_forces(force, nodes, weights, out_nodal):
@@ -69,16 +73,15 @@ def locate_in_mesh(points, mesh_points, cells, candidates=24, tol=1e-10):
 
     Returns (cell (k,) int64, -1 outside; weights (k, d + 1))."""
     pts = np.asarray(points, dtype=float)
-    d = mesh_points.shape[1]
     x0 = mesh_points[cells[:, 0]]
-    jac = np.transpose(mesh_points[cells[:, 1:]] - x0[:, None, :], (0, 2, 1))
-    inv = np.linalg.inv(jac)
+    _, grad = simplex_gradients(mesh_points, cells)
     tree = cKDTree(mesh_points[cells].mean(axis=1))
     k = min(candidates, cells.shape[0])
     _, cand = tree.query(pts, k=k)
     cand = cand.reshape(pts.shape[0], k)
-    lam = np.einsum("pkij,pkj->pki", inv[cand], pts[:, None, :] - x0[cand])
-    bary = np.concatenate([1.0 - lam.sum(axis=2, keepdims=True), lam], axis=2)
+    # lambda_a(p) = lambda_a(x_0) + grad lambda_a . (p - x_0), lambda(x_0) = (1, 0, ..)
+    bary = np.einsum("pkad,pkd->pka", grad[cand], pts[:, None, :] - x0[cand])
+    bary[:, :, 0] += 1.0
     scale = float(np.ptp(mesh_points, axis=0).max())
     ok = bary.min(axis=2) >= -tol * max(scale, 1.0)
     first = np.argmax(ok, axis=1)
@@ -201,6 +204,14 @@ def lattice_traction_factor(kernel, ps):
     return float(np.median(np.trace(shape, axis1=1, axis2=2)) / ps.dim)
 
 
+def build_neighbours(ctx, stages):
+    """Run the plan's neighbour stages (search, ghosts) and refresh the ghosts' fields."""
+    for st in stages:
+        if st.phase == "neighbours":
+            st(ctx)
+    refresh_ghosts(ctx.particles)
+
+
 def unit_stress_forces(ctx, stages):
     """G_p = m_p dv_p/dt from eq. (18) for sigma = I (p = -1, s = 0) on every particle at
     rest, with the current stress weights: the SPH force per unit uniform stress (k, dim)
@@ -212,10 +223,7 @@ def unit_stress_forces(ctx, stages):
     ps.p[:n] = -1.0
     ps.s[:n] = 0.0
     ps.v[:n] = 0.0
-    for st in stages:
-        if st.phase == "neighbours":
-            st(ctx)
-    refresh_ghosts(ps)
+    build_neighbours(ctx, stages)
     ps.v_pred[:] = 0.0
     momentum = [st for st in stages if isinstance(st, MomentumAndEnergy)]
     if len(momentum) != 1:
@@ -238,8 +246,6 @@ def boundary_equations(mesh_points, cells, roller_facets, interface_facets=()):
     uniq, count = np.unique(faces, axis=0, return_counts=True)
     boundary = uniq[count == 1]
     keep = np.ones((n, d), dtype=bool)
-    on_boundary = np.zeros(n, dtype=bool)
-    on_boundary[boundary.ravel()] = True
     roller_keys = {}
     for facets, axis in roller_facets:
         for f in np.sort(np.asarray(facets), axis=1):
@@ -375,7 +381,7 @@ class CalibrationReport:
                 f"{self.stress_weight_max:.3f}]"]
 
 
-def mesh_node_mass(far_field, mesh, nodes):
+def mesh_node_mass(far_field, nodes):
     """Lumped masses [kg] of the far field at input-mesh node indices ``nodes`` held by this
     rank (the others are left out)."""
     gid = far_field.local_global_ids
@@ -412,14 +418,11 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
     slaved = np.asarray(inside(ps.x[:n]), dtype=bool)
     a_p = np.clip(np.asarray(alpha(ps.x[:n]), dtype=float), 0.0, 1.0)
     ps.stress_weight[:n] = 1.0
-    unit_stress_forces(ctx, stages)            # builds the neighbour lists and ghosts
+    build_neighbours(ctx, stages)
     momentum = next(st for st in stages if isinstance(st, MomentumAndEnergy))
     lattice = lattice_traction_factor(momentum.kernel, ps)
     ps.stress_weight[:n] = np.where(slaved, 1.0 - a_p, 1.0) / lattice
     G = unit_stress_forces(ctx, stages)
-    weights_lt_one = ps.stress_weight[:n] < 1.0
-    if np.any(weights_lt_one & ~slaved):
-        raise ValueError("particles with a stress weight below 1 must lie inside the far field")
     pts, cells = mesh.points, mesh.cells
     dim = ps.dim
     idx = np.flatnonzero(slaved)
@@ -483,10 +486,21 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
     # a node that has stiffness but neither FE mass nor a particle tied to it would have no
     # inertia (particles at cell centres of a lattice-aligned structured mesh leave some)
     stiff_nodes = np.unique(cells[alpha_k > 0.0])
-    if np.any(mesh_node_mass(ff, mesh, stiff_nodes) <= 0.0):
+    if np.any(mesh_node_mass(ff, stiff_nodes) <= 0.0):
         raise ValueError("some far-field nodes of the band have stiffness but no mass: use an "
                          "unstructured mesh or one not aligned with the particle lattice")
     report = CalibrationReport(before, after, float(alpha_k.min()), float(alpha_k.max()),
                                float(w.min()), float(w.max()), int(slaved.sum()),
                                int(vary_c.sum()), int(vary_p.sum()))
     return ff, band, report
+
+
+def coupled_simulation(sph_only, far_field, band):
+    """The Simulation of an SPH-only build with the far field and the band's stages added:
+    the far field's step limit, the band forces onto the nodes, the FE step and the band
+    kinematics (after the leap-frog)."""
+    stages = list(sph_only.plan.stages) + [
+        FarFieldTimeStep(far_field), BandForcesToFarField(band),
+        FarFieldStep(far_field, {}, None, coupled=True), BandKinematics(band)]
+    return Simulation(sph_only.scene, build_plan(stages), sph_only.particles,
+                      sph_only.materials, sph_only.index, far_field=far_field)

@@ -359,13 +359,15 @@ class FarField:
         u, w = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
         # an optional weight per cell (cell midpoint) on stiffness and mass: the far field's
         # share alpha of a transition band that it overlaps with another discretisation
-        weight = self._dg0_weight(self.options.cell_weight, "cell_weight")
-        k_weight = weight
+        self._mass_weight = self._dg0_weight(self.options.cell_weight, "cell_weight")
+        self._stiffness_weight = self._mass_weight
         if self.options.stiffness_weight is not None:
-            k_weight = self._dg0_weight(self.options.stiffness_weight, "stiffness_weight")
-        self._a = fem.form(k_weight * ufl.inner(self._sigma(u), ufl.sym(ufl.grad(w))) * ufl.dx)
+            self._stiffness_weight = self._dg0_weight(self.options.stiffness_weight,
+                                                      "stiffness_weight")
+        self._a = fem.form(self._stiffness_weight
+                           * ufl.inner(self._sigma(u), ufl.sym(ufl.grad(w))) * ufl.dx)
         one = ufl.as_vector([1.0] * d)
-        self._mass_form = fem.form(weight * self._rho * ufl.inner(one, w) * ufl.dx)
+        self._mass_form = fem.form(self._mass_weight * self._rho * ufl.inner(one, w) * ufl.dx)
 
     def _dg0_weight(self, fn, name):
         """A DG0 coefficient from fn(points (k, dim)) -> (k,) at cell midpoints, or 1.0."""
@@ -375,7 +377,6 @@ class FarField:
         f = fem.Function(W, name=name)
         d = self.dim
         f.interpolate(lambda x: np.asarray(fn(x[:d].T), dtype=np.float64))
-        setattr(self, "_" + name, f)
         return f
 
     def _sigma(self, u):
@@ -863,13 +864,10 @@ class FarField:
         sig0.interpolate(lambda x: np.asarray(stress(x[:d].T), dtype=np.float64)
                          .reshape(-1, d * d).T)
         w = ufl.TestFunction(self.V)
-        kw = (self._stiffness_weight if self.options.stiffness_weight is not None
-              else self._cell_weight if self.options.cell_weight is not None else 1.0)
-        mw = self._cell_weight if self.options.cell_weight is not None else 1.0
-        form = -kw * ufl.inner(sig0, ufl.grad(w)) * ufl.dx
+        form = -self._stiffness_weight * ufl.inner(sig0, ufl.grad(w)) * ufl.dx
         if gravity is not None:
             gv = fem.Constant(self.mesh, PETSc.ScalarType(tuple(float(g) for g in gravity)))
-            form = form + mw * self._rho * ufl.inner(gv, w) * ufl.dx
+            form = form + self._mass_weight * self._rho * ufl.inner(gv, w) * ufl.dx
         if absorbing_traction and self.options.absorbing:
             n = ufl.FacetNormal(self.mesh)
             form = form + ufl.inner(sig0 * n, w) * self._ds(list(self.options.absorbing))

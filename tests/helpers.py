@@ -11,18 +11,26 @@ def simulation(raw):
     return build_simulation(validate_scene(copy.deepcopy(raw)))
 
 
-def elastic_column(length, width, spacing, density=1000.0, youngs=1.0e7, poisson=0.25, **sph):
-    """A 2-D column along y between rollers (slip mirror planes) at x = 0 and x = width."""
+def elastic_box(lo, hi, spacing, density=1000.0, youngs=1.0e7, poisson=0.25,
+                boundaries=(), **sph):
+    """A 2-D elastic box [lo, hi] of particles (material "m") with the given boundaries."""
     return {
         "dimension": 2,
         "run": {"end_time": 1.0, "cfl": 0.3},
         "sph": {"spacing": spacing, **sph},
         "materials": {"m": {"model": "elastic", "density": density,
                             "youngs_modulus": youngs, "poisson_ratio": poisson}},
-        "bodies": [{"material": "m", "shape": "box", "min": [0.0, 0.0], "max": [width, length]}],
-        "boundaries": [{"kind": "symmetry", "point": [0.0, 0.0], "normal": [1.0, 0.0]},
-                       {"kind": "symmetry", "point": [width, 0.0], "normal": [-1.0, 0.0]}],
+        "bodies": [{"material": "m", "shape": "box", "min": list(lo), "max": list(hi)}],
+        "boundaries": list(boundaries),
     }
+
+
+def elastic_column(length, width, spacing, density=1000.0, youngs=1.0e7, poisson=0.25, **sph):
+    """A 2-D column along y between rollers (slip mirror planes) at x = 0 and x = width."""
+    return elastic_box([0.0, 0.0], [width, length], spacing, density, youngs, poisson,
+                       [{"kind": "symmetry", "point": [0.0, 0.0], "normal": [1.0, 0.0]},
+                        {"kind": "symmetry", "point": [width, 0.0], "normal": [-1.0, 0.0]}],
+                       **sph)
 
 
 def run_until(sim, t_end, every=None, probe=None):

@@ -10,11 +10,8 @@ energy (no dissipation: artificial viscosity off, free ends), also over repeated
 import numpy as np
 import pytest
 
-from coupling.far_field import FarFieldStep, FarFieldTimeStep
-from coupling.loop import Simulation
-from coupling.plan import build_plan
-from coupling.transition import BandForcesToFarField, BandKinematics, couple_far_field
-from tests.helpers import simulation
+from coupling.transition import couple_far_field, coupled_simulation
+from tests.helpers import elastic_box, simulation
 
 DX = 0.02
 WIDTH = 4 * DX
@@ -30,16 +27,10 @@ def coupled_column():
     from fem.elastodynamics import FarFieldOptions
     from fem.material import ElasticMaterial
     import meshes
-    raw = {
-        "dimension": 2, "run": {"end_time": 1.0, "cfl": 0.3},
-        "sph": {"spacing": DX, "neighbour_skin": 0.0,
-                "artificial_viscosity": {"alpha": 0.0, "beta": 0.0}},
-        "materials": {"m": {"model": "elastic", "density": RHO, "youngs_modulus": E,
-                            "poisson_ratio": NU}},
-        "bodies": [{"material": "m", "shape": "box", "min": [SPH_START, 0.0], "max": [L, WIDTH]}],
-        "boundaries": [{"kind": "symmetry", "point": [0.0, 0.0], "normal": [0.0, 1.0]},
+    raw = elastic_box([SPH_START, 0.0], [L, WIDTH], DX, RHO, E, NU,
+                      [{"kind": "symmetry", "point": [0.0, 0.0], "normal": [0.0, 1.0]},
                        {"kind": "symmetry", "point": [0.0, WIDTH], "normal": [0.0, -1.0]}],
-    }
+                      neighbour_skin=0.0, artificial_viscosity={"alpha": 0.0, "beta": 0.0})
     sph_only = simulation(raw)
     ps = sph_only.particles
 
@@ -51,11 +42,7 @@ def coupled_column():
         sph_only.ctx, sph_only.plan.stages, rec, mat,
         FarFieldOptions(rollers=(("sides", 1),), absorbing=()), alpha,
         lambda x: x[:, 0] < L_FE, np.zeros(2), interface_groups=("right_end",))
-    stages = list(sph_only.plan.stages) + [
-        FarFieldTimeStep(ff), BandForcesToFarField(band),
-        FarFieldStep(ff, {}, None, coupled=True), BandKinematics(band)]
-    sim = Simulation(sph_only.scene, build_plan(stages), ps, sph_only.materials,
-                     sph_only.index, far_field=ff)
+    sim = coupled_simulation(sph_only, ff, band)
     return sim, ff, band, mat, report
 
 

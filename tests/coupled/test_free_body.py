@@ -6,11 +6,8 @@ shape functions are a partition of unity: total momentum of particles plus nodes
 to 1e-12 relative over 2000 steps) and of energy (no dissipation: drift below 0.5%)."""
 import numpy as np
 
-from coupling.far_field import FarFieldStep, FarFieldTimeStep
-from coupling.loop import Simulation
-from coupling.plan import build_plan
-from coupling.transition import BandForcesToFarField, BandKinematics, couple_far_field
-from tests.helpers import simulation
+from coupling.transition import couple_far_field, coupled_simulation
+from tests.helpers import elastic_box, simulation
 
 DX = 0.02
 L_FE, WIDTH, L = 0.5, 0.2, 1.0
@@ -28,15 +25,8 @@ def test_free_body_conserves_momentum_and_energy():
     from fem.elastodynamics import FarFieldOptions
     from fem.material import ElasticMaterial
     import meshes
-    raw = {
-        "dimension": 2, "run": {"end_time": 1.0, "cfl": 0.3},
-        "sph": {"spacing": DX, "neighbour_skin": 0.0,
-                "artificial_viscosity": {"alpha": 0.0, "beta": 0.0}},
-        "materials": {"m": {"model": "elastic", "density": RHO, "youngs_modulus": E,
-                            "poisson_ratio": NU}},
-        "bodies": [{"material": "m", "shape": "box", "min": [L_FE - 2 * ZONE - BAND, 0.0],
-                    "max": [L, WIDTH]}],
-    }
+    raw = elastic_box([L_FE - 2 * ZONE - BAND, 0.0], [L, WIDTH], DX, RHO, E, NU,
+                      neighbour_skin=0.0, artificial_viscosity={"alpha": 0.0, "beta": 0.0})
     sph_only = simulation(raw)
     ps = sph_only.particles
     n = ps.n_real
@@ -51,11 +41,7 @@ def test_free_body_conserves_momentum_and_energy():
                                    interface_groups=("right_end",))
     ps.v[:n] = rigid_velocity(ps.x[:n])
     ff.set_state(velocity=rigid_velocity)
-    stages = list(sph_only.plan.stages) + [
-        FarFieldTimeStep(ff), BandForcesToFarField(band),
-        FarFieldStep(ff, {}, None, coupled=True), BandKinematics(band)]
-    sim = Simulation(sph_only.scene, build_plan(stages), ps, sph_only.materials,
-                     sph_only.index, far_field=ff)
+    sim = coupled_simulation(sph_only, ff, band)
     row = sim.record()
     p0 = np.array([row["momentum_x"], row["momentum_y"]])
     e0 = row["total_energy"]
