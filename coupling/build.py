@@ -329,21 +329,25 @@ def build_simulation(scene):
     if scene.bodies:
         ps, index = build_particles(scene, materials)
         stage_list = build_sph_stages(scene, ps, materials, index)
-    far_field, fe_receivers, mesh_quality = None, {}, None
+    far_field, fe_receivers, mesh_quality, band_report = None, {}, None, None
     if scene.far_field is not None:
-        if scene.sph is not None:
+        coupled = None
+        if ps is not None:
             ratio = scene.far_field.element_size / scene.sph.spacing
             if not 0.5 <= ratio <= 2.0:
                 raise SceneError(f"far_field.element_size: {scene.far_field.element_size:g} m is "
                                  f"{ratio:.2g} times the particle spacing {scene.sph.spacing:g} m "
                                  "(the interface needs them within a factor of two)")
+            coupled, band_report = build_transition_band(scene, materials, ps, index, stage_list)
         from .far_field import build_far_field_stages
-        far_field, fe_stages, fe_receivers, mesh_quality = build_far_field_stages(scene, materials)
+        far_field, fe_stages, fe_receivers, mesh_quality = build_far_field_stages(
+            scene, materials, coupled)
         stage_list += fe_stages
     plan = build_plan(stage_list)
     sim = Simulation(scene, plan, ps, materials, index, far_field=far_field,
                      fe_receivers=fe_receivers)
     sim.mesh_quality = mesh_quality
+    sim.band_report = band_report
     if scene.impactor is not None:
         from .crater import CraterDiagnostics
         ground = float(ps.x[: ps.n_real, -1].max() + 0.5 * scene.sph.spacing)
@@ -371,6 +375,9 @@ def summary_lines(sim):
         q = getattr(sim, "mesh_quality", None)
         if q is not None:
             lines += ["far-field " + line for line in q.lines()]
+        band = getattr(sim, "band_report", None)
+        if band is not None:
+            lines += band.lines()
     return lines
 
 
@@ -408,3 +415,97 @@ def build_pounder_stages(scene, ps, materials):
     modulus = max(m.p_wave_modulus for m in materials.values())
     stiffness = imp.contact_stiffness * modulus * dx ** (dim - 2)
     return [PounderContact(pounder, contact_radius, stiffness), PounderMotion(pounder, g)]
+
+
+def near_field_distance(ffs, dim):
+    """fn(points (k, dim)) -> (k,) [m]: the distance from the crater mesh's near-field hole
+    (a cylinder of radius near_field_radius about the vertical axis, or a box, down to
+    near_field_depth below the ground z = 0), negative inside it (meshes/crater.py)."""
+    radius, depth = ffs.near_field_radius, ffs.near_field_depth
+
+    def distance(x):
+        z = x[:, -1]
+        if dim == 2 or ffs.near_field == "box":
+            lateral = np.max(np.abs(x[:, :-1]), axis=1) - radius
+        else:
+            lateral = np.linalg.norm(x[:, :-1], axis=1) - radius
+        below = -depth - z
+        outside = np.sqrt(np.maximum(lateral, 0.0) ** 2 + np.maximum(below, 0.0) ** 2)
+        return np.where((lateral > 0) | (below > 0), outside, np.maximum(lateral, below))
+    return distance
+
+
+def build_transition_band(scene, materials, ps, index, stage_list):
+    """The far field tied to the SPH bodies by a transition band around the crater mesh's
+    near-field hole (coupling/transition.py, docs/coupling.md).
+
+    Outside the hole, alpha (the far field's share) is 0 for a kernel support ("zone"),
+    then rises to 1 over band_width; the SPH bodies must reach a zone beyond that. Every
+    particle inside the mesh is slaved to it. With gravity the far field starts from the
+    geostatic prestress of [initial_stress] (FarField.set_initial_stress).
+
+    Returns ((far field, mesh record, band stages), CalibrationReport), or SceneError."""
+    from fem.errors import FarFieldError
+    from meshes.errors import MeshError
+
+    from .far_field import far_field_material, far_field_mesh, far_field_options
+    from .transition import BandForcesToFarField, BandKinematics, couple_far_field
+
+    ffs, sph, dim = scene.far_field, scene.sph, scene.dimension
+    if ffs.mesh != "crater":
+        raise SceneError("far_field.mesh: SPH bodies with a far field need the crater mesh "
+                         "(its near-field hole is where the transition band starts)")
+    dx = sph.spacing
+    reach = kernels.SUPPORT_RATIO[kernels.KERNEL_IDS[sph.kernel]] * sph.smoothing_ratio * dx
+    zone = math.ceil(reach / dx + 0.5) * dx
+    band = ffs.band_width if ffs.band_width is not None else 6.0 * dx
+    distance = near_field_distance(ffs, dim)
+    d = distance(ps.x[: ps.n_real])
+    need = 2.0 * zone + band
+    if d.max() < need - dx:
+        raise SceneError(f"bodies: the SPH region must reach {need:g} m into the far field "
+                         f"beyond its interface (near_field_radius {ffs.near_field_radius:g} m, "
+                         f"near_field_depth {ffs.near_field_depth:g} m); it reaches "
+                         f"{max(d.max(), 0.0):g} m")
+
+    def alpha(x):
+        return np.clip((distance(x) - zone) / band, 0.0, 1.0)
+
+    def inside(x):
+        return distance(x) > 0.0
+
+    gravity = np.zeros(dim) if scene.run.gravity is None else np.array(scene.run.gravity)
+    material = far_field_material(scene, materials)
+    try:
+        record = far_field_mesh(scene)
+        ff, tband, report = couple_far_field(
+            stages.StepContext(particles=ps), stage_list, record, material,
+            far_field_options(scene), alpha, inside, gravity, calibrate=ffs.calibrate_band)
+        if scene.run.gravity is not None:
+            ff.set_initial_stress(geostatic_far_field_stress(scene, materials, index, material),
+                                  gravity)
+    except (MeshError, FarFieldError, ValueError) as err:
+        raise SceneError(f"far_field: {err}") from None
+    return (ff, record, [BandForcesToFarField(tband), BandKinematics(tband)]), report
+
+
+def geostatic_far_field_stress(scene, materials, index, material):
+    """fn(points) -> (k, dim, dim): the far field's prestress, the geostatic state of the
+    soil it continues (vertical -rho0 g depth, lateral K0 times it; zero without
+    [initial_stress]) [Pa]."""
+    dim, ist = scene.dimension, scene.initial_stress
+    g = -scene.run.gravity[-1]
+    k0 = None
+    if ist is not None:
+        k0 = ist.k0 if ist.k0 is not None else default_k0(materials[next(iter(index))])
+
+    def stress(x):
+        out = np.zeros((x.shape[0], dim, dim))
+        if ist is None:
+            return out
+        sv = -material.density * g * (ist.surface - x[:, -1])
+        for a in range(dim - 1):
+            out[:, a, a] = k0 * sv
+        out[:, -1, -1] = sv
+        return out
+    return stress

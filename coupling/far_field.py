@@ -17,25 +17,39 @@ from sph.stages import Stage
 from .scene import SceneError
 
 
+def far_field_material(scene, materials):
+    """The fem ElasticMaterial of [far_field].material, or SceneError."""
+    from fem.errors import MaterialError
+    from fem.material import ElasticMaterial
+    ffs = scene.far_field
+    if ffs.material not in materials:
+        raise SceneError(f"far_field.material: unknown material '{ffs.material}'")
+    mat = materials[ffs.material]
+    if mat.__class__.__name__ != "Elastic":
+        raise SceneError(f"far_field.material: '{ffs.material}' is {type(mat).__name__}; the far "
+                         "field is linear elastic (model = \"elastic\")")
+    try:
+        return ElasticMaterial.from_shear_bulk(mat.density, mat.shear_modulus, mat.bulk_modulus)
+    except MaterialError as err:
+        raise SceneError(f"far_field.material: {err}") from None
+
+
+def far_field_options(scene):
+    from fem.elastodynamics import FarFieldOptions
+    return FarFieldOptions(absorbing=None if scene.far_field.absorbing else ())
+
+
 def build_far_field(scene, materials):
     """FarField of the scene (dolfinx imported only here), or SceneError."""
-    from fem.elastodynamics import FarField, FarFieldOptions
+    from fem.elastodynamics import FarField
     from fem.errors import FarFieldError, MaterialError
-    from fem.material import ElasticMaterial
     from meshes.errors import MeshError
     ffs = scene.far_field
     where = "far_field"
-    if ffs.material not in materials:
-        raise SceneError(f"{where}.material: unknown material '{ffs.material}'")
-    mat = materials[ffs.material]
-    if mat.__class__.__name__ != "Elastic":
-        raise SceneError(f"{where}.material: '{ffs.material}' is {type(mat).__name__}; the far "
-                         "field is linear elastic (model = \"elastic\")")
+    material = far_field_material(scene, materials)
     try:
-        material = ElasticMaterial.from_shear_bulk(mat.density, mat.shear_modulus, mat.bulk_modulus)
-        record = _mesh(scene)
-        options = FarFieldOptions(absorbing=None if ffs.absorbing else ())
-        ff = FarField(record, material, options)
+        record = far_field_mesh(scene)
+        ff = FarField(record, material, far_field_options(scene))
         if scene.run.gravity is not None and ffs.gravity_preload:
             ff.apply_gravity_preload(gravity=-scene.run.gravity[-1])
     except (MeshError, FarFieldError, MaterialError) as err:
@@ -43,7 +57,8 @@ def build_far_field(scene, materials):
     return ff, record
 
 
-def _mesh(scene):
+def far_field_mesh(scene):
+    """The MeshRecord of [far_field] (generated in memory or read)."""
     import meshes
     from meshes.io import read_mesh
     ffs = scene.far_field
@@ -161,10 +176,15 @@ class FarFieldStep(Stage):
                 row[f"{name}_v{axis}"] = float(vals.velocity[k, a])
 
 
-def build_far_field_stages(scene, materials):
-    """(far field, stages, {receiver: probe index}, mesh quality) for the [far_field] section."""
-    ff, record = build_far_field(scene, materials)
-    stages = [FarFieldTimeStep(ff)]
+def build_far_field_stages(scene, materials, coupled=None):
+    """(far field, stages, {receiver: probe index}, mesh quality) for the [far_field] section;
+    coupled: (far field, mesh record, band stages) of a transition band already built."""
+    if coupled is None:
+        ff, record = build_far_field(scene, materials)
+        band_stages = []
+    else:
+        ff, record, band_stages = coupled
+    stages = [FarFieldTimeStep(ff)] + band_stages
     load = scene.far_field.load
     if load is not None:
         if load.group not in record.group_names:
@@ -181,5 +201,5 @@ def build_far_field_stages(scene, materials):
         pts = np.array([scene.receivers.get(n) for n in names], dtype=float)
         probe = ff.create_probe(pts)
         inside = {n: k for k, n in enumerate(names) if probe.inside[k]}
-    stages.append(FarFieldStep(ff, inside, probe))
+    stages.append(FarFieldStep(ff, inside, probe, coupled=coupled is not None))
     return ff, stages, inside, record.quality

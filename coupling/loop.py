@@ -106,7 +106,10 @@ class Simulation:
         # of gravity (from the initial positions) at x - dt/2 v, its impulse M g (t - dt/2);
         # internal energy and external work are kick sums that end there too.
         x_half = x - 0.5 * ctx.dt_prev * v
-        pe = -float(np.sum(m[:, None] * (x_half - self.x0) * ctx.gravity[:dim]))
+        # a particle slaved to a far field carries the share of its weight that the far
+        # field's own gravity does not (Particles.extra["gravity_share"])
+        m_g = m if ps is None or "gravity_share" not in ps.extra else ps.m[:n] * ps.extra["gravity_share"]
+        pe = -float(np.sum(m_g[:, None] * (x_half - self.x0) * ctx.gravity[:dim]))
         mom = np.zeros(3)
         mom[:dim] = (m[:, None] * v).sum(axis=0)
         impulse = ctx.impulse_external + self.total_mass * ctx.gravity * self._kick_time()

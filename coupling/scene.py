@@ -162,6 +162,10 @@ SCHEMA = {
         "near_field": Key(str, "cylinder", choices=("cylinder", "box")),
         "near_field_radius": Key(float, 1.5, "length", positive),
         "near_field_depth": Key(float, 2.0, "length", positive),
+        # transition band (with SPH bodies): alpha rises from 0 to 1 over band_width,
+        # starting a kernel support outside the near-field hole (docs/coupling.md)
+        "band_width": Key(float, None, "length", positive),   # default 6 particle spacings
+        "calibrate_band": Key(bool, True),
         "load": {
             "group": Key(str, "load"),
             "direction": Key(VEC, REQUIRED, "none"),

@@ -135,11 +135,17 @@ def calibrate_band_weights(fe_matrix, sph_matrix, alpha, weight, keep, vary_cell
                          lsmr_tol="auto", max_iter=300).x
         # polish on the weights off their bounds (trf converges slowly near the end): a
         # least-squares step on those, shortened to stay within the bounds
+        last, stalled = np.inf, 0
         for _ in range(30):
             res = r0 - system @ sol
             inner = np.flatnonzero((sol > lo + 1e-12) & (sol < hi - 1e-12))
-            if not inner.size or np.abs(res).max() < 1e-14 * scale:
+            worst = float(np.abs(res).max())
+            # a round whose step a bound cuts short may gain little (the patch column
+            # needed several such in a row); ten in a row mean an infeasible system
+            stalled = stalled + 1 if worst > 0.9 * last else 0
+            if not inner.size or worst < 1e-14 * scale or stalled == 10:
                 break
+            last = min(last, worst)
             step = lsqr(system[:, inner], res, atol=1e-16, btol=1e-16, conlim=1e16,
                         iter_lim=50 * inner.size)[0]
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -236,11 +242,14 @@ def unit_stress_forces(ctx, stages):
     return out
 
 
-def boundary_equations(mesh_points, cells, roller_facets, interface_facets=()):
+def boundary_equations(mesh_points, cells, roller_facets, interface_facets=(), margin=0.0):
     """(n, d) bool: the node components where a uniform stress must be an equilibrium of
     the FE nodal forces: interior nodes, nodes of the interface (a boundary of the mesh
     inside the SPH region, interface_facets (k, d)), and the tangential components of nodes
-    whose every other boundary facet is a roller (roller_facets: list of (facets, axis))."""
+    whose every other boundary facet is a roller (roller_facets: list of (facets, axis)).
+    Nodes within ``margin`` [m] of a free or absorbing boundary are left out as well: the
+    SPH free-surface forces reach a kernel support deep, the FE's sit on the surface nodes,
+    so a uniform stress is no equilibrium there on either side."""
     n, d = mesh_points.shape
     faces = np.sort(np.concatenate([np.delete(cells, k, axis=1) for k in range(d + 1)]), axis=1)
     uniq, count = np.unique(faces, axis=0, return_counts=True)
@@ -261,6 +270,9 @@ def boundary_equations(mesh_points, cells, roller_facets, interface_facets=()):
         else:
             for a in axes:
                 keep[f, a] = False
+    if margin > 0.0 and other.any():
+        near = cKDTree(mesh_points[other]).query(mesh_points, distance_upper_bound=margin)[0]
+        other |= np.isfinite(near)
     keep[other] = False
     return keep
 
@@ -295,6 +307,9 @@ class TransitionBand:
         self.rows = self.row_of[self.nodes]
         self.gravity = np.asarray(gravity, dtype=float)
         ps.free[self.index] = False
+        # the share of each particle's weight that is not in the far field's own gravity
+        share = ps.require("gravity_share", (), fill=1.0)
+        share[self.index] = 1.0 - self.alpha
         extra = ((1.0 - self.alpha) * ps.m[self.index])[:, None] * self.weights
         far_field.add_lumped_mass(self.nodes.ravel(), extra.ravel())
         self.far_field = far_field
@@ -393,7 +408,7 @@ def mesh_node_mass(far_field, nodes):
 
 
 def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravity,
-                     interface_groups=("interface",)):
+                     interface_groups=("interface",), calibrate=True):
     """Build the far field overlapping the SPH particles of ctx in a transition band.
 
     Args:
@@ -404,7 +419,8 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
         alpha: fn (k, dim) -> (k,), the far field's share, 0 at the mesh's inner edge;
         inside: fn (k, dim) -> bool, the particles slaved to the far field;
         gravity: (dim,) [m/s^2];
-        interface_groups: facet groups of the mesh's boundary inside the SPH region.
+        interface_groups: facet groups of the mesh's boundary inside the SPH region;
+        calibrate: calibrate the weights (False: the nominal ones, alpha and (1 - alpha)/b).
 
     Returns:
         (FarField, TransitionBand, CalibrationReport).
@@ -463,12 +479,15 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
     reach = np.abs(g).max(axis=1) > 1e-12 * max(float(np.abs(g).max()), 1e-300)
     reach |= (abs(B[:, np.flatnonzero(vary_p)]).sum(axis=1).A1 > 0).reshape(-1, dim).any(axis=1)
     vary_c = ((alpha_c > 0.0) & (alpha_c < 1.0)) | reach[cells].any(axis=1)
+    if not calibrate:
+        vary_c[:], vary_p[:] = False, False
     rollers = options.rollers if options.rollers is not None else ()
     inner = [mesh.facet_groups[gname] for gname in interface_groups
              if gname in mesh.facet_groups]
+    margin = float((kernel_support(momentum.kernel) + 1.0) * ps.h[:n].max())
     keep = boundary_equations(pts, cells, [(mesh.facet_groups[gname], axis)
                                            for gname, axis in rollers],
-                              np.concatenate(inner) if inner else ())
+                              np.concatenate(inner) if inner else (), margin)
     alpha_k, w, before, after = calibrate_band_weights(A, B, alpha_c, w0, keep, vary_c, vary_p,
                                                        w_max=1.0 / lattice)
     ps.stress_weight[:n] = w

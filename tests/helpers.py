@@ -1,10 +1,22 @@
 """Shared by the tests: build and run scenes given as dictionaries."""
 import copy
+import os
+import subprocess
+import sys
 
 import numpy as np
 
 from coupling.build import build_simulation
 from coupling.scene import validate_scene
+
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def crater(*args, cwd):
+    """Run `python -m coupling *args` (the `crater` command) in cwd; CompletedProcess."""
+    return subprocess.run([sys.executable, "-m", "coupling", *args], cwd=cwd, capture_output=True,
+                          text=True, env={**os.environ, "PYTHONPATH": ROOT}, timeout=600)
 
 
 def simulation(raw):

@@ -2,12 +2,10 @@
 import csv
 import json
 import os
-import subprocess
-import sys
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+from tests.helpers import ROOT, crater
 
 SCENE = """
 dimension = 2
@@ -36,9 +34,6 @@ top = [0.1, 0.19]
 """
 
 
-def crater(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "coupling", *args], cwd=cwd, capture_output=True,
-                          text=True, env={**os.environ, "PYTHONPATH": ROOT}, timeout=600)
 
 
 @pytest.fixture
