@@ -84,6 +84,7 @@ class OutputWriter:
         if self.xdmf is not None:
             self.xdmf.close()
             self.xdmf = None
+        section = far_field_section(sim)   # collective
         if not self.root:
             return None
         rows = self.rows
@@ -121,7 +122,8 @@ class OutputWriter:
             if rows:
                 plot_pounder(rows, os.path.join(self.outdir, "pounder.png"))
         if sim.particles is not None:
-            plot_von_mises_section(sim, os.path.join(self.outdir, "von_mises_section.png"))
+            plot_von_mises_section(sim, os.path.join(self.outdir, "von_mises_section.png"),
+                                   section)
         return summary
 
 
@@ -182,9 +184,36 @@ def plot_pounder(rows, path):
     plt.close(fig)
 
 
-def plot_von_mises_section(sim, path):
+def far_field_section(sim):
+    """(positions (k, 2), von Mises [Pa] (k,)) of the far-field nodes in the section y ~ 0
+    (3-D; all in 2-D), gathered on rank 0 (None elsewhere, and without a far field).
+    Collective."""
+    ff = sim.far_field
+    if ff is None:
+        return None
+    nodes = np.arange(ff.num_owned_nodes)
+    x = ff.positions(nodes)
+    vm = von_mises_plane(ff.stresses(nodes))
+    if ff.dim == 3:
+        sel = np.abs(x[:, 1]) < 1e-9 * max(float(np.ptp(x, axis=0).max()), 1.0)
+        x, vm = x[sel][:, [0, 2]], vm[sel]
+    parts = ff.comm.gather((x, vm), root=0)
+    if ff.comm.rank != 0:
+        return None
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
+def von_mises_plane(sig):
+    """sqrt(3/2 s:s) [Pa] of (k, d, d) stresses (d = 2: the in-plane part only)."""
+    d = sig.shape[1]
+    dev = sig - np.einsum("kii->k", sig)[:, None, None] / d * np.eye(d)
+    return np.sqrt(1.5 * np.einsum("kij,kij->k", dev, dev))
+
+
+def plot_von_mises_section(sim, path, far_field=None):
     """Effective (von Mises) stress over the particles of the section y ~ 0 (3-D; the plane
-    in 2-D) at the end of the run, with the pounder's outline (as the paper's Fig. 7)."""
+    in 2-D) at the end of the run, with the pounder's outline (as the paper's Fig. 7) and
+    the far-field nodes of the same section (far_field: far_field_section's result)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -199,8 +228,13 @@ def plot_von_mises_section(sim, path):
     else:
         xs, zs, vs = x[:, 0], x[:, 1], vm
     fig, ax = plt.subplots(figsize=(7, 5))
+    vmax = float(vs.max(initial=0.0)) / 1e3
+    if far_field is not None and len(far_field[1]):
+        ax.scatter(far_field[0][:, 0], far_field[0][:, 1], c=far_field[1] / 1e3, s=4.0,
+                   cmap="jet", vmin=0.0, vmax=vmax or None, marker="o", linewidths=0)
     size = max(2.0, 6e4 / max(len(xs), 1))
-    sc = ax.scatter(xs, zs, c=vs / 1e3, s=size, cmap="jet", marker="s", linewidths=0)
+    sc = ax.scatter(xs, zs, c=vs / 1e3, s=size, cmap="jet", marker="s", linewidths=0,
+                    vmin=0.0, vmax=vmax or None)
     fig.colorbar(sc, ax=ax, label="von Mises stress [kPa]")
     pounder = next((st.pounder for st in sim.plan.stages if st.name == "PounderMotion"), None)
     if pounder is not None:

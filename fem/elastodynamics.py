@@ -872,6 +872,9 @@ class FarField:
             n = ufl.FacetNormal(self.mesh)
             form = form + ufl.inner(sig0 * n, w) * self._ds(list(self.options.absorbing))
         f_c = self._assemble_vector(fem.form(form))
+        if hasattr(self, "_stress_form"):
+            raise FarFieldError("set_initial_stress must come before stresses are evaluated")
+        self._sigma0 = sig0
         self._f_const[:] = f_c
         self._u_ref[:] = 0.0
         self._ku_ref[:] = 2.0 * f_c   # strain sum 1/2 u.(K u - 2 f_c) = 1/2 u.K u - f_c.u
@@ -889,15 +892,18 @@ class FarField:
     def stresses(self, nodes) -> np.ndarray:
         """(k, dim, dim) node-averaged Cauchy stress at owned local ``nodes`` [Pa].
 
-        sigma_i = int sigma(u) phi_i dx / int phi_i dx, i.e. the cell stresses averaged with
-        the weights |e| / (d + 1) (lumped L2 projection); in-plane components in 2-D
-        (sigma_zz = lambda tr(eps) under plane strain). Tension positive.
+        sigma_i = int sigma phi_i dx / int phi_i dx, i.e. the cell stresses averaged with
+        the weights |e| / (d + 1) (lumped L2 projection), sigma = sigma0 + C : eps(u) with
+        the initial stress sigma0 of ``set_initial_stress`` (if any); in-plane components in
+        2-D (sigma_zz = lambda tr(eps) under plane strain). Tension positive.
         """
         if not hasattr(self, "_stress_form"):
             T = fem.TensorFunctionSpace(self.mesh, ("Lagrange", 1))
             tau = ufl.TestFunction(T)
-            self._stress_form = fem.form(ufl.inner(self._sigma(self.u), tau) * ufl.dx)
+            self._stress_form = fem.form(ufl.inner(self._total_stress(), tau) * ufl.dx)
             self._stress_vec = fem.petsc.create_vector(self._stress_form)
+            self._node_volume = self._assemble_vector(
+                fem.form(ufl.TestFunction(self.Q) * ufl.dx))
         self.sync_ghosts()
         b = self._stress_vec
         with b.localForm() as loc:
@@ -907,14 +913,19 @@ class FarField:
         d = self.dim
         idx = self._idx(nodes)
         s = b.array_r.reshape(-1, d, d)[idx]
-        return s * (self.material.density / self._m_node[idx])[:, None, None]
+        return s / self._node_volume[idx][:, None, None]
+
+    def _total_stress(self):
+        """UFL sigma0 + C : eps(u) (sigma0 = 0 unless set_initial_stress set it)."""
+        sig = self._sigma(self.u)
+        return sig + self._sigma0 if getattr(self, "_sigma0", None) is not None else sig
 
     def von_mises_expression(self):
-        """UFL von Mises stress sqrt(3/2 s:s) [Pa] of the current u (plane strain: with
-        sigma_zz = lambda tr(eps))."""
+        """UFL von Mises stress sqrt(3/2 s:s) [Pa] of sigma0 + C : eps(u) (plane strain:
+        with sigma_zz = lambda tr(eps), the initial stress's sigma_zz left out)."""
         d = self.dim
         eps = ufl.sym(ufl.grad(self.u))
-        sig = self._sigma(self.u)
+        sig = self._total_stress()
         if d == 3:
             s = ufl.dev(sig)
             return ufl.sqrt(1.5 * ufl.inner(s, s))
