@@ -71,24 +71,37 @@ def simplex_gradients(points, cells):
 def locate_in_mesh(points, mesh_points, cells, candidates=24, tol=1e-10):
     """The cell holding each point and its barycentric coordinates (P1 shape functions).
 
+    The cells tried are those with the nearest centroids, ``candidates`` of them, then more
+    (up to 64 times as many) for the points not found yet.
+
     Returns (cell (k,) int64, -1 outside; weights (k, d + 1))."""
     pts = np.asarray(points, dtype=float)
     x0 = mesh_points[cells[:, 0]]
     _, grad = simplex_gradients(mesh_points, cells)
     tree = cKDTree(mesh_points[cells].mean(axis=1))
-    k = min(candidates, cells.shape[0])
-    _, cand = tree.query(pts, k=k)
-    cand = cand.reshape(pts.shape[0], k)
-    # lambda_a(p) = lambda_a(x_0) + grad lambda_a . (p - x_0), lambda(x_0) = (1, 0, ..)
-    bary = np.einsum("pkad,pkd->pka", grad[cand], pts[:, None, :] - x0[cand])
-    bary[:, :, 0] += 1.0
-    scale = float(np.ptp(mesh_points, axis=0).max())
-    ok = bary.min(axis=2) >= -tol * max(scale, 1.0)
-    first = np.argmax(ok, axis=1)
-    found = ok[np.arange(pts.shape[0]), first]
-    cell = np.where(found, cand[np.arange(pts.shape[0]), first], -1)
-    weights = bary[np.arange(pts.shape[0]), first]
-    return cell.astype(np.int64), np.clip(weights, 0.0, 1.0)
+    slack = -tol * max(float(np.ptp(mesh_points, axis=0).max()), 1.0)
+    cell = np.full(pts.shape[0], -1, dtype=np.int64)
+    weights = np.zeros((pts.shape[0], mesh_points.shape[1] + 1))
+    todo = np.arange(pts.shape[0])
+    k = candidates
+    while todo.size:
+        k = min(k, cells.shape[0])
+        _, cand = tree.query(pts[todo], k=k)
+        cand = cand.reshape(todo.size, k)
+        # lambda_a(p) = lambda_a(x_0) + grad lambda_a . (p - x_0), lambda(x_0) = (1, 0, ..)
+        bary = np.einsum("pkad,pkd->pka", grad[cand], pts[todo, None, :] - x0[cand])
+        bary[:, :, 0] += 1.0
+        ok = bary.min(axis=2) >= slack
+        first = np.argmax(ok, axis=1)
+        rows = np.arange(todo.size)
+        found = ok[rows, first]
+        cell[todo[found]] = cand[rows, first][found]
+        weights[todo[found]] = bary[rows, first][found]
+        todo = todo[~found]
+        if k >= min(64 * candidates, cells.shape[0]):
+            break
+        k *= 4
+    return cell, np.clip(weights, 0.0, 1.0)
 
 
 def fe_unit_stress_matrix(mesh_points, cells):
@@ -131,10 +144,15 @@ def calibrate_band_weights(fe_matrix, sph_matrix, alpha, weight, keep, vary_cell
         # masses keep their nominal shares); [0, 1] was infeasible on some meshes
         lo = np.concatenate([-alpha_out[cv], -w_out[pv]])
         hi = np.concatenate([1.5 - alpha_out[cv], 1.5 * w_max - w_out[pv]])
-        sol = lsq_linear(system, r0, bounds=(lo, hi), method="trf", tol=1e-12,
-                         lsmr_tol="auto", max_iter=300).x
-        # polish on the weights off their bounds (trf converges slowly near the end): a
+        iters = min(50 * system.shape[1], 20000)
+        # the minimum-norm correction first (one sparse solve); bounded least squares (slow:
+        # over 10 min for a 3-D band of 10k weights) only if that leaves the bounds, then
+        # a polish of the weights off their bounds (trf converges slowly near the end): a
         # least-squares step on those, shortened to stay within the bounds
+        sol = lsqr(system, r0, atol=1e-16, btol=1e-16, conlim=1e16, iter_lim=iters)[0]
+        if np.any(sol < lo) or np.any(sol > hi):
+            sol = lsq_linear(system, r0, bounds=(lo, hi), method="trf", tol=1e-12,
+                             lsmr_tol="auto", max_iter=300).x
         last, stalled = np.inf, 0
         for _ in range(30):
             res = r0 - system @ sol
@@ -147,7 +165,7 @@ def calibrate_band_weights(fe_matrix, sph_matrix, alpha, weight, keep, vary_cell
                 break
             last = min(last, worst)
             step = lsqr(system[:, inner], res, atol=1e-16, btol=1e-16, conlim=1e16,
-                        iter_lim=50 * inner.size)[0]
+                        iter_lim=iters)[0]
             with np.errstate(divide="ignore", invalid="ignore"):
                 room = np.where(step > 0, (hi[inner] - sol[inner]) / step,
                                 np.where(step < 0, (lo[inner] - sol[inner]) / step, np.inf))
@@ -280,18 +298,15 @@ def boundary_equations(mesh_points, cells, roller_facets, interface_facets=(), m
 class TransitionBand:
     """The band particles, their FE interpolation and the nodes it touches."""
 
-    def __init__(self, ps, far_field, alpha, gravity, inside):
+    def __init__(self, ps, far_field, alpha, gravity, index):
         """ps: Particles, their stress weights already set (couple_far_field sets them);
         far_field: fem FarField built with cell_weight = alpha;
         alpha: callable (k, dim) points -> (k,) in [0, 1], the FE's share of the mass;
         gravity (dim,) [m/s^2];
-        inside: callable points -> bool, the particles the far-field mesh covers (all of
-        them are slaved to it, also where alpha = 0: a free particle must not see a
-        neighbour whose weight is below 1)."""
-        n = ps.n_real
-        a = np.clip(np.asarray(alpha(ps.x[:n]), dtype=float), 0.0, 1.0)
-        self.index = np.flatnonzero(inside(ps.x[:n])).astype(np.int64)
-        self.alpha = a[self.index]
+        index: the particles slaved to the far field, those its mesh covers (also where
+        alpha = 0: a free particle must not see a neighbour whose weight is below 1)."""
+        self.index = np.asarray(index, dtype=np.int64)
+        self.alpha = np.clip(np.asarray(alpha(ps.x[self.index]), dtype=float), 0.0, 1.0)
         self.reference = ps.x[self.index].copy()
         rows, nodes, weights = far_field.locate(self.reference)
         if rows.size != self.index.size:
@@ -431,21 +446,26 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
 
     ps = ctx.particles
     n = ps.n_real
+    pts, cells = mesh.points, mesh.cells
+    dim = ps.dim
     slaved = np.asarray(inside(ps.x[:n]), dtype=bool)
     a_p = np.clip(np.asarray(alpha(ps.x[:n]), dtype=float), 0.0, 1.0)
+    cell, bary = locate_in_mesh(ps.x[:n][slaved], pts, cells)
+    # a faceted hole boundary leaves some particles just inside the true one outside the
+    # mesh: where alpha = 0 they may stay free (their neighbours' weights are all 1 / b)
+    lost = cell < 0
+    if np.any(lost & (a_p[slaved] > 0.0)):
+        raise ValueError(f"{int(np.sum(lost & (a_p[slaved] > 0.0)))} band particles lie outside "
+                         "the far-field mesh: the mesh must cover the band")
+    slaved[np.flatnonzero(slaved)[lost]] = False
+    cell, bary = cell[~lost], bary[~lost]
     ps.stress_weight[:n] = 1.0
     build_neighbours(ctx, stages)
     momentum = next(st for st in stages if isinstance(st, MomentumAndEnergy))
     lattice = lattice_traction_factor(momentum.kernel, ps)
     ps.stress_weight[:n] = np.where(slaved, 1.0 - a_p, 1.0) / lattice
     G = unit_stress_forces(ctx, stages)
-    pts, cells = mesh.points, mesh.cells
-    dim = ps.dim
     idx = np.flatnonzero(slaved)
-    cell, bary = locate_in_mesh(ps.x[idx], pts, cells)
-    if np.any(cell < 0):
-        raise ValueError(f"{int(np.sum(cell < 0))} band particles lie outside the far-field "
-                         "mesh: the mesh must cover the band")
     # B = P dG/dw: P projects the slaved particles' forces onto the nodes (N_a(X_p))
     nt = ps.n_total
     cap = 2 * dim * int(ps.nbr_start[n])
@@ -479,6 +499,12 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
     reach = np.abs(g).max(axis=1) > 1e-12 * max(float(np.abs(g).max()), 1e-300)
     reach |= (abs(B[:, np.flatnonzero(vary_p)]).sum(axis=1).A1 > 0).reshape(-1, dim).any(axis=1)
     vary_c = ((alpha_c > 0.0) & (alpha_c < 1.0)) | reach[cells].any(axis=1)
+    # a cell may only gain stiffness where all its nodes have inertia: FE mass (a cell of
+    # nominal weight > 0) or a slaved particle's share
+    has_mass = np.zeros(pts.shape[0], dtype=bool)
+    has_mass[cells[alpha_c > 0.0].ravel()] = True
+    has_mass[cells[cell].ravel()[bary.ravel() > 0.0]] = True
+    vary_c &= has_mass[cells].all(axis=1)
     if not calibrate:
         vary_c[:], vary_p[:] = False, False
     rollers = options.rollers if options.rollers is not None else ()
@@ -501,7 +527,7 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
 
     ff = FarField(mesh, material, replace(options, cell_weight=cell_weight,
                                           stiffness_weight=stiffness_weight))
-    band = TransitionBand(ps, ff, alpha, gravity, inside)
+    band = TransitionBand(ps, ff, alpha, gravity, idx)
     # a node that has stiffness but neither FE mass nor a particle tied to it would have no
     # inertia (particles at cell centres of a lattice-aligned structured mesh leave some)
     stiff_nodes = np.unique(cells[alpha_k > 0.0])

@@ -1,0 +1,63 @@
+"""The pounder on the coupled model (SPH near field in the elastic far field).
+
+References: conservation of energy -- the pounder's lost kinetic and potential energy
+equals the energy that entered the soil, SPH and far field (kinetic, internal, strain,
+potential, contact, absorbed by the dashpots), within 2% (the issue); contact -- no particle
+centre ends inside the pounder deeper than half a spacing; the crater scene at a test
+resolution finishes with a positive, finite crater depth and a closed budget.
+"""
+import copy
+import json
+import math
+
+from tests.coupled.test_coupled_section import SECTION
+from tests.helpers import ROOT, crater, simulation
+
+
+def soil_and_pounder_energies(sim, first, last):
+    """(energy the pounder lost, energy the soil gained) [J, per metre in 2-D]."""
+    pounder = next(st.pounder for st in sim.plan.stages if st.name == "PounderMotion")
+    g = -sim.scene.run.gravity[-1]
+    pe_pounder = pounder.mass * g * (pounder.z_bottom - pounder.z_bottom0)
+    lost = first["impactor_kinetic_energy"] - last["impactor_kinetic_energy"] - pe_pounder
+    soil = sum(last[k] - first[k] for k in ("kinetic_energy", "internal_energy",
+                                            "fem_kinetic_energy", "fem_strain_energy",
+                                            "absorbed_energy"))
+    soil += last["contact_energy"] + (last["potential_energy"] - pe_pounder - first["potential_energy"])
+    return lost, soil, pounder
+
+
+def test_coupled_pounder_energy_enters_the_soil():
+    raw = copy.deepcopy(SECTION)
+    raw["run"]["end_time"] = 0.15
+    raw["impactor"] = {"velocity": 7.0}
+    sim = simulation(raw)
+    rows = []
+    sim.run(type("W", (), {"write_output": lambda self, s, row: rows.append(row)})())
+    lost, soil, pounder = soil_and_pounder_energies(sim, rows[0], rows[-1])
+    assert lost > 0.5 * rows[0]["impactor_kinetic_energy"]     # it hit and slowed down
+    assert rows[-1]["fem_kinetic_energy"] + rows[-1]["absorbed_energy"] > 0.0  # it reached the far field
+    assert abs(soil - lost) / lost < 0.02, (soil, lost)
+    assert pounder.max_depth < 0.5 * raw["sph"]["spacing"]
+    assert rows[-1]["crater_depth"] > 0.1
+
+
+def test_crater_scene_at_test_resolution(tmp_path):
+    """scenes/dr_crater.toml at 250 mm spacing to 0.1 s through `crater run`: it finishes,
+    the crater depth is positive and finite, the budget closes within 2%, the receivers
+    report peak velocities."""
+    s = 250.0
+    # a kernel support, the band and a kernel support beyond the hole, in whole spacings
+    radius, depth = s * math.ceil((1200 + 12 * s) / s), s * math.ceil((1500 + 12 * s) / s)
+    r = crater("run", f"{ROOT}/scenes/dr_crater.toml", "-o", str(tmp_path / "out"),
+               "--set", f"sph.spacing={s}", "--set", f"far_field.element_size={s}",
+               "--set", f"bodies.0.radius={radius}", "--set", f"bodies.0.length={depth}",
+               "--set", f"bodies.0.center=[0,0,{-depth}]",
+               "--set", f"bodies.0.min=[0,0,{-depth}]", "--set", "run.end_time=0.1", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    summary = json.load(open(tmp_path / "out" / "summary.json"))
+    assert summary["status"] == "done"
+    assert 0.0 < summary["crater_depth"] < 1.8 and math.isfinite(summary["crater_depth"])
+    assert summary["energy_error"] < 0.02
+    assert set(summary["ppv"]) == {"r2", "r3", "r4"} and summary["ppv"]["r2"] > 0.0
+    assert summary["fem_nodes"] > 0
