@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from coupling.transition import couple_far_field, coupled_simulation
-from tests.helpers import elastic_box, simulation
+from tests.helpers import elastic_box, run_until, simulation
 
 DX = 0.02
 WIDTH = 4 * DX
@@ -168,3 +168,57 @@ def test_pulse_crossing_ten_times_creates_no_energy():
     """Energy conservation over ten crossings of the interface (the issue's test): total
     energy never above its initial value by more than 0.5%."""
     assert crossings_energy(10) < 0.005
+
+
+
+def receiver_history(sim, displacement, t_end):
+    """(time, displacement along x) of a receiver after each step while sim runs to t_end."""
+    return np.array(run_until(sim, t_end, probe=lambda s: (s.ctx.time, displacement())))
+
+
+def test_coupled_column_matches_the_all_sph_column_at_a_far_receiver():
+    """The same column all-SPH and coupled (SPH on top of the FE from x = 2.28 m up), the same
+    one-way pulse (about 30 spacings at half height) sent down from x = 4 m: the displacement
+    history at a receiver 1.6 m from the bottom, in the FE part of the coupled column, agrees
+    with the all-SPH column's within 5% of its peak (the issue's comparison). Both are also
+    held to d'Alembert's u(t) = -eps0 w sqrt(pi) (1 + erf((x + c t - x0) / w)) / 2: the
+    all-SPH one within 5% (its lattice carries stress as 0.99 sigma, so its wave is slow),
+    the coupled one within 2%."""
+    from math import erf
+
+    from fem.material import ElasticMaterial
+    mat = ElasticMaterial.from_young(RHO, E, NU)
+    c = mat.p_wave_speed
+    x0, width, eps0, x_rec = 4.0, 0.4, 1e-4, 1.6
+    t_end = (x0 - x_rec + 3 * width) / c
+
+    def dalembert(t):
+        s = (x_rec + c * t - x0) / width
+        return -eps0 * width * np.sqrt(np.pi) * 0.5 * (1.0 + np.vectorize(erf)(s))
+
+    sph = simulation(elastic_box([0.0, 0.0], [L, WIDTH], DX, RHO, E, NU,
+                                 [{"kind": "symmetry", "point": [0.0, 0.0], "normal": [0.0, 1.0]},
+                                  {"kind": "symmetry", "point": [0.0, WIDTH],
+                                   "normal": [0.0, -1.0]}],
+                                 neighbour_skin=0.0,
+                                 artificial_viscosity={"alpha": 0.0, "beta": 0.0}))
+    one_way_pulse(sph, mat, x0, width, eps0)
+    ps = sph.particles
+    n = ps.n_real
+    near = np.flatnonzero(np.abs(ps.x[:n, 0] - x_rec) < 0.6 * DX)   # the two rows at x_rec
+    x_ref = ps.x[near, 0].copy()
+    u_sph = receiver_history(sph, lambda: float(np.mean(ps.x[near, 0] - x_ref)), t_end)
+
+    sim, ff, band, _, _ = coupled_column()
+    one_way_pulse(sim, mat, x0, width, eps0)
+    nodes = np.arange(ff.num_owned_nodes)
+    receiver = nodes[np.abs(ff.positions(nodes)[:, 0] - x_rec) < 1e-9]
+    assert receiver.size >= 2
+    u_cpl = receiver_history(sim, lambda: float(ff.displacements(receiver)[:, 0].mean()), t_end)
+
+    peak = eps0 * width * np.sqrt(np.pi)
+    t = np.linspace(0.0, min(u_sph[-1, 0], u_cpl[-1, 0]), 400)
+    a, b = (np.interp(t, u[:, 0], u[:, 1]) for u in (u_sph, u_cpl))
+    assert np.abs(a - dalembert(t)).max() < 0.05 * peak, np.abs(a - dalembert(t)).max() / peak
+    assert np.abs(b - dalembert(t)).max() < 0.02 * peak, np.abs(b - dalembert(t)).max() / peak
+    assert np.abs(a - b).max() < 0.05 * peak, np.abs(a - b).max() / peak
