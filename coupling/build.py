@@ -452,10 +452,6 @@ def build_transition_band(scene, materials, ps, index, stage_list):
     from .transition import BandForcesToFarField, BandKinematics, couple_far_field
 
     ffs, sph, dim = scene.far_field, scene.sph, scene.dimension
-    from mpi4py import MPI
-    if MPI.COMM_WORLD.size > 1:
-        raise SceneError("far_field: a coupled run (SPH bodies with a far field) runs on one "
-                         "rank for now (the band is not distributed yet); run it without mpirun")
     if ffs.mesh != "crater":
         raise SceneError("far_field.mesh: SPH bodies with a far field need the crater mesh "
                          "(its near-field hole is where the transition band starts)")

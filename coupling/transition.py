@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from mpi4py import MPI
 from numba import njit
 from scipy import sparse
 from scipy.optimize import lsq_linear
@@ -296,7 +297,11 @@ def boundary_equations(mesh_points, cells, roller_facets, interface_facets=(), m
 
 
 class TransitionBand:
-    """The band particles, their FE interpolation and the nodes it touches."""
+    """The band particles, their FE interpolation and the nodes it touches.
+
+    Under MPI every rank holds all the particles (the SPH side is the same on every rank)
+    and interpolates the band particles in the cells it owns (``held``); their positions and
+    velocities are then summed over the ranks, so that every rank has them all."""
 
     def __init__(self, ps, far_field, alpha, gravity, index):
         """ps: Particles, their stress weights already set (couple_far_field sets them);
@@ -304,20 +309,22 @@ class TransitionBand:
         alpha: callable (k, dim) points -> (k,) in [0, 1], the FE's share of the mass;
         gravity (dim,) [m/s^2];
         index: the particles slaved to the far field, those its mesh covers (also where
-        alpha = 0: a free particle must not see a neighbour whose weight is below 1)."""
+        alpha = 0: a free particle must not see a neighbour whose weight is below 1).
+        Collective."""
         self.index = np.asarray(index, dtype=np.int64)
         self.alpha = np.clip(np.asarray(alpha(ps.x[self.index]), dtype=float), 0.0, 1.0)
         self.reference = ps.x[self.index].copy()
-        rows, nodes, weights = far_field.locate(self.reference)
-        if rows.size != self.index.size:
-            raise ValueError(f"{self.index.size - rows.size} band particles lie outside the "
-                             "far-field mesh: the mesh must cover the band")
-        order = np.argsort(rows)
-        self.nodes = np.ascontiguousarray(nodes[order]).astype(np.int64)
-        self.weights = np.ascontiguousarray(weights[order])
+        held, nodes, weights = far_field.locate(self.reference)
+        missing = self.index.size - far_field.comm.allreduce(held.size)
+        if missing:
+            raise ValueError(f"{missing} band particles lie outside the far-field mesh: the "
+                             "mesh must cover the band")
+        self.held = np.asarray(held, dtype=np.int64)
+        self.nodes = np.ascontiguousarray(nodes).astype(np.int64)
+        self.weights = np.ascontiguousarray(weights)
         self.touched = np.unique(self.nodes)
         # local node -> row in the touched list
-        self.row_of = np.full(int(self.touched.max()) + 1, -1, dtype=np.int64)
+        self.row_of = np.full(int(self.touched.max(initial=-1)) + 1, -1, dtype=np.int64)
         self.row_of[self.touched] = np.arange(self.touched.size)
         self.rows = self.row_of[self.nodes]
         self.gravity = np.asarray(gravity, dtype=float)
@@ -325,13 +332,17 @@ class TransitionBand:
         # the share of each particle's weight that is not in the far field's own gravity
         share = ps.require("gravity_share", (), fill=1.0)
         share[self.index] = 1.0 - self.alpha
-        extra = ((1.0 - self.alpha) * ps.m[self.index])[:, None] * self.weights
+        mine = self.index[self.held]
+        extra = ((1.0 - self.alpha[self.held]) * ps.m[mine])[:, None] * self.weights
         far_field.add_lumped_mass(self.nodes.ravel(), extra.ravel())
         self.far_field = far_field
-        self._nodal = np.zeros((self.touched.size, ps.dim))
-        self._force = np.zeros((self.index.size, ps.dim))
-        self._vals = np.zeros((self.touched.size, ps.dim))
-        self._interpolated = np.zeros((self.index.size, ps.dim))
+        dim = ps.dim
+        self._nodal = np.zeros((self.touched.size, dim))
+        self._force = np.zeros((self.held.size, dim))
+        self._vals = np.zeros((self.touched.size, dim))
+        self._interpolated = np.zeros((self.held.size, dim))
+        # x - X and v of every band particle, [:, :dim] and [:, dim:] (summed over ranks)
+        self._kinematics = np.zeros((self.index.size, 2 * dim))
         self._v_previous = ps.v[self.index].copy()
 
 
@@ -350,10 +361,10 @@ class BandForcesToFarField(Stage):
 
     def __call__(self, ctx):
         b, ps = self.band, ctx.particles
-        idx = b.index
         if ctx.step == 0:   # the velocities the run starts from (BandKinematics needs them)
-            b._v_previous[:] = ps.v[idx]
-        b._force[:] = ps.m[idx, None] * (ps.dv_dt[idx] - b.alpha[:, None] * b.gravity)
+            b._v_previous[:] = ps.v[b.index]
+        mine = b.index[b.held]
+        b._force[:] = ps.m[mine, None] * (ps.dv_dt[mine] - b.alpha[b.held, None] * b.gravity)
         b._nodal[:] = 0.0
         scatter_band_forces(b._force, b.rows, b.weights, b._nodal)
         b.far_field.add_nodal_forces(b.touched, b._nodal)
@@ -362,7 +373,7 @@ class BandForcesToFarField(Stage):
 @dataclass
 class BandKinematics(Stage):
     """Band particles follow the far field: x = X + N u^{n+1}, v = N v^{n+1/2} (after the
-    leap-frog, which they must not take)."""
+    leap-frog, which they must not take). Collective under MPI."""
     band: TransitionBand
     phase = "integrate"
     reads = ("fe_state",)
@@ -373,19 +384,27 @@ class BandKinematics(Stage):
 
     def __call__(self, ctx):
         b, ps = self.band, ctx.particles
-        idx = b.index
-        b.far_field.displacements(b.touched, out=b._vals)
-        out = b._interpolated
+        ff, dim, idx = b.far_field, ps.dim, b.index
+        ff.sync_ghosts()   # collective: every rank, whether or not it reads ghosts
+        out, kin = b._interpolated, b._kinematics
+        ff.displacements(b.touched, out=b._vals)
         interpolate_band(b._vals, b.rows, b.weights, out)
-        ps.x[idx] = b.reference + out
-        b.far_field.velocities(b.touched, out=b._vals)
+        kin[b.held, :dim] = out
+        ff.velocities(b.touched, out=b._vals)
         interpolate_band(b._vals, b.rows, b.weights, out)
+        kin[b.held, dim:] = out
+        if ff.comm.size > 1:   # each particle is held by one rank, zeros elsewhere
+            ff.comm.Allreduce(MPI.IN_PLACE, kin, op=MPI.SUM)
+        ps.x[idx] = b.reference + kin[:, :dim]
+        v = kin[:, dim:]
         # their acceleration is the far field's, not their own SPH force over their mass:
         # the next step's predicted velocity (PredictVelocity) must use it
         if ctx.dt_kick > 0.0:
-            ps.dv_dt[idx] = (out - b._v_previous) / ctx.dt_kick
-        ps.v[idx] = out
-        b._v_previous[:] = out
+            ps.dv_dt[idx] = (v - b._v_previous) / ctx.dt_kick
+        ps.v[idx] = v
+        b._v_previous[:] = v
+        if ff.comm.size > 1:
+            kin[:] = 0.0
 
 
 @dataclass
@@ -531,7 +550,7 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
     # a node that has stiffness but neither FE mass nor a particle tied to it would have no
     # inertia (particles at cell centres of a lattice-aligned structured mesh leave some)
     stiff_nodes = np.unique(cells[alpha_k > 0.0])
-    if np.any(mesh_node_mass(ff, stiff_nodes) <= 0.0):
+    if ff.comm.allreduce(bool(np.any(mesh_node_mass(ff, stiff_nodes) <= 0.0)), op=MPI.LOR):
         raise ValueError("some far-field nodes of the band have stiffness but no mass: use an "
                          "unstructured mesh or one not aligned with the particle lattice")
     report = CalibrationReport(before, after, float(alpha_k.min()), float(alpha_k.max()),

@@ -1,27 +1,62 @@
-"""A coupled scene (SPH bodies with a far field) under `mpirun -n 2`: not distributed yet,
-so it must stop before running with exit code 2 and one line saying so, writing nothing
-(the contract for input the run cannot take)."""
+"""The coupled crater scene (SPH near field, far field, transition band, pounder) serially and
+under `mpirun -n 2`: the far field is partitioned by dolfinx, the SPH side is the same on
+every rank, each band particle is interpolated by the rank owning its cell. Reference: the
+serial run; the same history (energies, momenta, pounder, crater, receivers) to 1e-9 of each
+quantity's scale (energies: of the total energy), the same summary (issue: coupled run)."""
+import csv
+import json
+import math
 import os
 import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from tests.helpers import ROOT
 
 ENV = {**os.environ, "PYTHONPATH": ROOT, "OMPI_ALLOW_RUN_AS_ROOT": "1",
        "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "NUMBA_NUM_THREADS": "1"}
+S = 250.0
+RADIUS, DEPTH = S * math.ceil((1200 + 12 * S) / S), S * math.ceil((1500 + 12 * S) / S)
+ARGS = [os.path.join(ROOT, "scenes", "dr_crater.toml"), "--quiet",
+        "--set", f"sph.spacing={S}", "--set", f"far_field.element_size={S}",
+        "--set", f"bodies.0.radius={RADIUS}", "--set", f"bodies.0.length={DEPTH}",
+        "--set", f"bodies.0.center=[0,0,{-DEPTH}]", "--set", f"bodies.0.min=[0,0,{-DEPTH}]",
+        "--set", "run.end_time=0.15"]
+
+
+def history(path):
+    rows = list(csv.DictReader(open(path)))
+    cols = list(rows[0])
+    return cols, np.array([[float(r[c]) for c in cols] for r in rows])
 
 
 @pytest.mark.mpi
 @pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")
-def test_coupled_scene_under_mpirun_says_it_runs_on_one_rank(tmp_path):
-    r = subprocess.run(["mpirun", "-n", "2", sys.executable, "-m", "coupling", "run",
-                        os.path.join(ROOT, "scenes", "dr_crater.toml"), "-o",
-                        str(tmp_path / "out"), "--quiet"], env=ENV, capture_output=True,
-                       text=True, timeout=600, cwd=tmp_path)
-    assert r.returncode == 2, r.stderr + r.stdout
-    lines = {line for line in r.stderr.strip().splitlines() if line.startswith("crater:")}
-    assert len(lines) == 1 and "one rank" in lines.pop()
-    assert not (tmp_path / "out").exists()
+def test_coupled_crater_scene_mpi_equals_serial(tmp_path):
+    serial, parallel = tmp_path / "serial", tmp_path / "mpi"
+    r = subprocess.run([sys.executable, "-m", "coupling", "run", *ARGS, "-o", str(serial)],
+                       env=ENV, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    r = subprocess.run(["mpirun", "-n", "2", sys.executable, "-m", "coupling", "run", *ARGS,
+                        "-o", str(parallel)], env=ENV, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:] + r.stdout[-2000:]
+    cols, a = history(serial / "history.csv")
+    _, b = history(parallel / "history.csv")
+    assert a.shape == b.shape and a.shape[0] > 5
+    energy = np.abs(a[:, cols.index("total_energy")]).max()
+    scale = np.array([energy if c.endswith(("energy", "work", "balance"))
+                      else max(np.abs(a[:, k]).max(), 1e-300) for k, c in enumerate(cols)])
+    diff = np.abs(a - b).max(axis=0) / scale
+    assert np.all(diff <= 1e-9), dict(zip(cols, diff))
+    s1 = json.load(open(serial / "summary.json"))
+    s2 = json.load(open(parallel / "summary.json"))
+    assert s1["ranks"] == 1 and s2["ranks"] == 2
+    assert s1["crater_depth"] > 0.0
+    assert s2["crater_depth"] == pytest.approx(s1["crater_depth"], rel=1e-9)
+    for name, ppv in s1["ppv"].items():
+        assert s2["ppv"][name] == pytest.approx(ppv, rel=1e-9), name
+    assert (parallel / "far_field.xdmf").exists() and (parallel / "crater_profile.csv").exists()
