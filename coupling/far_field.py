@@ -132,11 +132,21 @@ class SurfaceLoad(Stage):
 
 @dataclass
 class FarFieldStep(Stage):
-    """One central-difference step of the far field (fem/elastodynamics.py)."""
+    """One central-difference step of the far field (fem/elastodynamics.py), or, subcycled,
+    n equal substeps of at most its own stable step, the band's forces held on each.
+
+    Subcycled, the far field's kicks cover the SPH kick's interval, [t^n - dt_prev / 2,
+    t^n + dt / 2]: n substeps delta with (n - 1/2) delta = t^n + dt / 2 - t_FE reach it from
+    the far field's time t_FE. Its impulse is then exactly the SPH side's, F dt_kick
+    (momentum), centred on t^n where F was computed (no lag, so no energy gain), and a
+    force balancing the far field's stays balanced on every substep. The far field's
+    velocity ends at t^{n+1/2}, with the SPH velocities; its displacement (dt - delta) / 2
+    behind t^{n+1} (BandKinematics extrapolates). One substep is the plain step."""
     far_field: object
     receivers: dict          # name -> index into the probe
     probe: object
     coupled: bool = False    # its external forces come from a transition band (internal)
+    subcycle: bool = False   # substeps of the far field's own stable step
     phase = "fe_step"
     reads = ("dt",)
     writes = ("fe_state",)
@@ -144,11 +154,18 @@ class FarFieldStep(Stage):
     def describe(self):
         ff = self.far_field
         o = ff.options
-        return (f"FarFieldStep: {ff.num_global_nodes} nodes, central differences, rollers "
+        return (f"FarFieldStep: {ff.num_global_nodes} nodes, central differences"
+                f"{', subcycled to its own stable step' if self.subcycle else ''}, rollers "
                 f"{[g for g, _ in o.rollers]}, dashpots on {list(o.absorbing) or 'nothing'}")
 
     def __call__(self, ctx):
-        self.far_field.step(ctx.dt)
+        ff = self.far_field
+        if not self.subcycle:
+            ff.step(ctx.dt)
+            return
+        span = ctx.time + 0.5 * ctx.dt - ff.time
+        n = max(1, math.ceil(span / ff.critical_time_step() + 0.5 - 1e-9))
+        ff.advance(span / (n - 0.5), n)
 
     def receiver_values(self):
         if self.probe is None:
@@ -184,7 +201,8 @@ def build_far_field_stages(scene, materials, coupled=None):
         band_stages = []
     else:
         ff, record, band_stages = coupled
-    stages = [FarFieldTimeStep(ff)] + band_stages
+    subcycle = coupled is not None and scene.far_field.subcycle
+    stages = ([] if subcycle else [FarFieldTimeStep(ff)]) + band_stages
     load = scene.far_field.load
     if load is not None:
         if load.group not in record.group_names:
@@ -201,5 +219,6 @@ def build_far_field_stages(scene, materials, coupled=None):
         pts = np.array([scene.receivers.get(n) for n in names], dtype=float)
         probe = ff.create_probe(pts)
         inside = {n: k for k, n in enumerate(names) if probe.inside[k]}
-    stages.append(FarFieldStep(ff, inside, probe, coupled=coupled is not None))
+    stages.append(FarFieldStep(ff, inside, probe, coupled=coupled is not None,
+                               subcycle=subcycle))
     return ff, stages, inside, record.quality

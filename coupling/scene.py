@@ -166,6 +166,8 @@ SCHEMA = {
         # starting a kernel support outside the near-field hole (docs/coupling.md)
         "band_width": Key(float, None, "length", positive),   # default 6 particle spacings
         "calibrate_band": Key(bool, True),
+        # coupled: the far field takes substeps of its own stable step within the SPH step
+        "subcycle": Key(bool, True),
         "load": {
             "group": Key(str, "load"),
             "direction": Key(VEC, REQUIRED, "none"),

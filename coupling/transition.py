@@ -373,7 +373,8 @@ class BandForcesToFarField(Stage):
 @dataclass
 class BandKinematics(Stage):
     """Band particles follow the far field: x = X + N u^{n+1}, v = N v^{n+1/2} (after the
-    leap-frog, which they must not take). Collective under MPI."""
+    leap-frog, which they must not take); a subcycled far field's u, short of t^{n+1},
+    is carried there with v. Collective under MPI."""
     band: TransitionBand
     phase = "integrate"
     reads = ("fe_state",)
@@ -393,6 +394,8 @@ class BandKinematics(Stage):
         ff.velocities(b.touched, out=b._vals)
         interpolate_band(b._vals, b.rows, b.weights, out)
         kin[b.held, dim:] = out
+        # a subcycled far field's displacement is behind t^{n+1} (FarFieldStep), by 0 else
+        kin[b.held, :dim] += (ctx.time + ctx.dt - ff.time) * out
         if ff.comm.size > 1:   # each particle is held by one rank, zeros elsewhere
             ff.comm.Allreduce(MPI.IN_PLACE, kin, op=MPI.SUM)
         ps.x[idx] = b.reference + kin[:, :dim]
@@ -559,12 +562,13 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
     return ff, band, report
 
 
-def coupled_simulation(sph_only, far_field, band):
+def coupled_simulation(sph_only, far_field, band, subcycle=False):
     """The Simulation of an SPH-only build with the far field and the band's stages added:
-    the far field's step limit, the band forces onto the nodes, the FE step and the band
-    kinematics (after the leap-frog)."""
-    stages = list(sph_only.plan.stages) + [
-        FarFieldTimeStep(far_field), BandForcesToFarField(band),
-        FarFieldStep(far_field, {}, None, coupled=True), BandKinematics(band)]
+    the far field's step limit (or, subcycle, its substeps within the SPH step), the band
+    forces onto the nodes, the FE step and the band kinematics (after the leap-frog)."""
+    limit = [] if subcycle else [FarFieldTimeStep(far_field)]
+    stages = list(sph_only.plan.stages) + limit + [
+        BandForcesToFarField(band),
+        FarFieldStep(far_field, {}, None, coupled=True, subcycle=subcycle), BandKinematics(band)]
     return Simulation(sph_only.scene, build_plan(stages), sph_only.particles,
                       sph_only.materials, sph_only.index, far_field=far_field)

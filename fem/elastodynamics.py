@@ -719,6 +719,28 @@ class FarField:
         self._dirty = True
         return self._energies
 
+    def advance(self, dt: float, substeps: int) -> FarFieldEnergies:
+        """``substeps`` steps of dt [s], the external forces added since the last step
+        held on every one of them (each kick h takes h F): a partner with a longer step
+        hands its forces over once, and a force that balances the far field's internal
+        force stays balanced on every substep.
+
+        Returns:
+            The energies after the last substep (global over ranks).
+        """
+        if not (isinstance(substeps, int) and substeps >= 1):
+            raise FarFieldError(f"substeps must be a positive integer, got {substeps!r}")
+        if substeps == 1:
+            return self.step(dt)
+        if self.comm.size > 1:  # collective: forces put on ghost nodes go to their owners
+            self._f_ext_fn.x.scatter_reverse(la.ScatterMode.add)
+            self._f_ext_all[self._n_owned_dofs:] = 0.0
+        forces = self._f_ext.copy()
+        for _ in range(substeps):
+            self._f_ext[:] = forces
+            self.step(dt)
+        return self._energies
+
     def sync_ghosts(self) -> None:
         """Update ghost values of u and v (done lazily by the calls that need them)."""
         if self._dirty:

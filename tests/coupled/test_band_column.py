@@ -23,7 +23,9 @@ L = 5.0
 RHO, E, NU = 2000.0, 5.0e7, 0.25
 
 
-def coupled_column():
+def coupled_column(subcycle=False, fe_safety=0.5):
+    """The coupled column; subcycle: the far field takes substeps of its own stable step
+    (fe_safety times the CFL limit) within the SPH step."""
     from fem.elastodynamics import FarFieldOptions
     from fem.material import ElasticMaterial
     import meshes
@@ -40,9 +42,9 @@ def coupled_column():
     mat = ElasticMaterial.from_young(RHO, E, NU)
     ff, band, report = couple_far_field(
         sph_only.ctx, sph_only.plan.stages, rec, mat,
-        FarFieldOptions(rollers=(("sides", 1),), absorbing=()), alpha,
+        FarFieldOptions(rollers=(("sides", 1),), absorbing=(), cfl_safety=fe_safety), alpha,
         lambda x: x[:, 0] < L_FE, np.zeros(2), interface_groups=("right_end",))
-    sim = coupled_simulation(sph_only, ff, band)
+    sim = coupled_simulation(sph_only, ff, band, subcycle=subcycle)
     return sim, ff, band, mat, report
 
 
@@ -62,12 +64,19 @@ def set_uniaxial_strain(sim, mat, strain):
     ps.c[:n] = np.sqrt(mat.p_wave_modulus / ps.rho[:n])
 
 
-def test_patch_uniform_stress_is_an_equilibrium():
+# the far field on the common step, and subcycled on 0.2 of its stable one
+# (4 substeps per SPH step)
+VARIANTS = pytest.mark.parametrize("subcycle, fe_safety", [(False, 0.5), (True, 0.2)],
+                                   ids=["one step", "subcycled"])
+
+
+@VARIANTS
+def test_patch_uniform_stress_is_an_equilibrium(subcycle, fe_safety):
     """Consistency: a uniform compression along the column, the SPH stresses and the FE
     initial stress, is an equilibrium away from the unloaded free ends: band particles, SPH
     particles and FE nodes there stay at rest to round-off. (Without the calibration of the
     band weights the band moved at 4-5% of the wave's particle velocity in five steps.)"""
-    sim, ff, band, mat, report = coupled_column()
+    sim, ff, band, mat, report = coupled_column(subcycle, fe_safety)
     assert report.imbalance_before > 0.1 and report.imbalance_after < 1e-12, report.lines()
     ps = sim.particles
     n = ps.n_real
@@ -81,13 +90,15 @@ def test_patch_uniform_stress_is_an_equilibrium():
     for _ in range(5):
         sim.step()
     # the free ends (x = 0 and x = L) are not loaded: their disturbance has travelled
-    # c t ~ 0.02 m; everything farther from them, band included, must be at rest
+    # c t ~ 0.02 m, and, in round-off, an explicit stencil's reach (a kernel support per
+    # SPH step, an element per FE step); everything farther from them, band included,
+    # must be at rest
     v_scale = abs(strain) * mat.p_wave_speed
     away = ps.x[:n, 0] < L - 0.1
     v_sph = np.abs(ps.v[:n][away]).max()
     nodes = np.arange(ff.num_owned_nodes)
     x_fe = ff.positions(nodes)[:, 0]
-    v_fe = np.abs(ff.velocities(nodes)[x_fe > 0.1]).max()
+    v_fe = np.abs(ff.velocities(nodes)[x_fe > 0.1 + 2 * DX * ff.step_count]).max()
     assert v_sph < 1e-10 * v_scale and v_fe < 1e-10 * v_scale, (v_sph / v_scale, v_fe / v_scale)
 
 
@@ -101,12 +112,13 @@ def one_way_pulse(sim, mat, x0, width, eps0):
     ps.v[:n, 0] = mat.p_wave_speed * eps
 
 
-def test_p_pulse_crosses_with_analytic_transmission_and_little_reflection():
+@VARIANTS
+def test_p_pulse_crosses_with_analytic_transmission_and_little_reflection(subcycle, fe_safety):
     """d'Alembert: a one-way pulse of about 40 spacings from the SPH side into the FE side,
     same material: transmitted amplitude at an FE receiver within 5% of the incident one
     (transmission coefficient 1), reflected energy below 1% of the incident; linear momentum
     of particles plus nodes conserved to 1e-12 relative (no external force along x)."""
-    sim, ff, band, mat, _ = coupled_column()
+    sim, ff, band, mat, _ = coupled_column(subcycle, fe_safety)
     ps = sim.particles
     n = ps.n_real
     x0, width, eps0 = 4.0, 0.2, 1e-4
@@ -134,11 +146,11 @@ def test_p_pulse_crosses_with_analytic_transmission_and_little_reflection():
     assert abs(p1 - p0) < 1e-12 * scale, (p1 - p0) / scale
 
 
-def crossings_energy(n_crossings):
+def crossings_energy(n_crossings, subcycle=False, fe_safety=0.5):
     """Largest rise of the total energy over its initial value, relative to it, while a
     velocity pulse (two halves, both ends free, no dissipation) crosses the interface
     n_crossings times in all."""
-    sim, ff, band, mat, _ = coupled_column()
+    sim, ff, band, mat, _ = coupled_column(subcycle, fe_safety)
     ps = sim.particles
     n = ps.n_real
     x_start = 4.0
@@ -157,17 +169,19 @@ def crossings_energy(n_crossings):
     return rise / e0
 
 
-def test_pulse_crossing_twice_creates_no_energy():
+@VARIANTS
+def test_pulse_crossing_twice_creates_no_energy(subcycle, fe_safety):
     """Energy conservation (fast version of the ten crossings): total energy never above
     its initial value by more than 0.5%."""
-    assert crossings_energy(2) < 0.005
+    assert crossings_energy(2, subcycle, fe_safety) < 0.005
 
 
 @pytest.mark.long
-def test_pulse_crossing_ten_times_creates_no_energy():
+@VARIANTS
+def test_pulse_crossing_ten_times_creates_no_energy(subcycle, fe_safety):
     """Energy conservation over ten crossings of the interface (the issue's test): total
     energy never above its initial value by more than 0.5%."""
-    assert crossings_energy(10) < 0.005
+    assert crossings_energy(10, subcycle, fe_safety) < 0.005
 
 
 

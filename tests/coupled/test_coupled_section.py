@@ -57,12 +57,19 @@ def _three_d(raw):
     return raw
 
 
-def test_geostatic_section_stays_at_rest_across_the_interface():
+@pytest.mark.parametrize("subcycle", [True, False], ids=["subcycled", "one step"])
+def test_geostatic_section_stays_at_rest_across_the_interface(subcycle):
     """Static equilibrium: under gravity from the geostatic state, particles (slaved and
     free) move less than 1% of a spacing in 0.2 s and the energy budget closes to 1e-3.
     The far field starts from the same geostatic prestress (FarField.set_initial_stress);
-    the calibrated band balances a uniform stress to round-off away from the surfaces."""
-    sim = simulation(SECTION)
+    the calibrated band balances a uniform stress to round-off away from the surfaces.
+    Subcycled (the default), the far field takes its own steps inside the SPH step and the
+    SPH step is not held to the far field's limit; on one step it is."""
+    raw = copy.deepcopy(SECTION)
+    raw["far_field"]["subcycle"] = subcycle
+    sim = simulation(raw)
+    assert ("FarFieldTimeStep" in sim.plan.names()) is not subcycle
+    assert ("subcycled" in " ".join(sim.plan.describe())) is subcycle
     assert sim.band_report.imbalance_after < 1e-10
     # the far field's section stress at the start is the geostatic prestress (von Mises of
     # the in-plane part), to the lumped projection's error rho g h

@@ -3,8 +3,10 @@ no boundary, no dissipation, set moving and spinning.
 
 References: conservation of linear momentum (Newton's third law holds pair by pair and the
 shape functions are a partition of unity: total momentum of particles plus nodes constant
-to 1e-12 relative over 2000 steps) and of energy (no dissipation: drift below 0.5%)."""
+to 1e-12 relative over 2000 steps) and of energy (no dissipation: drift below 0.5%), with
+the far field on the common step and subcycled (4 substeps of 0.2 of its stable one)."""
 import numpy as np
+import pytest
 
 from coupling.transition import couple_far_field, coupled_simulation
 from tests.helpers import elastic_box, simulation
@@ -21,7 +23,9 @@ def rigid_velocity(x):
     return np.column_stack([V[0] - OMEGA * r[:, 1], V[1] + OMEGA * r[:, 0]])
 
 
-def test_free_body_conserves_momentum_and_energy():
+@pytest.mark.parametrize("subcycle, fe_safety", [(False, 0.5), (True, 0.2)],
+                         ids=["one step", "subcycled"])
+def test_free_body_conserves_momentum_and_energy(subcycle, fe_safety):
     from fem.elastodynamics import FarFieldOptions
     from fem.material import ElasticMaterial
     import meshes
@@ -36,12 +40,12 @@ def test_free_body_conserves_momentum_and_energy():
     rec = meshes.build_bar_mesh(length=L_FE, width=WIDTH, size=DX, structured=False)
     mat = ElasticMaterial.from_young(RHO, E, NU)
     ff, band, _ = couple_far_field(sph_only.ctx, sph_only.plan.stages, rec, mat,
-                                   FarFieldOptions(rollers=(), absorbing=()), alpha,
+                                   FarFieldOptions(rollers=(), absorbing=(), cfl_safety=fe_safety), alpha,
                                    lambda x: x[:, 0] < L_FE, np.zeros(2),
                                    interface_groups=("right_end",))
     ps.v[:n] = rigid_velocity(ps.x[:n])
     ff.set_state(velocity=rigid_velocity)
-    sim = coupled_simulation(sph_only, ff, band)
+    sim = coupled_simulation(sph_only, ff, band, subcycle=subcycle)
     row = sim.record()
     p0 = np.array([row["momentum_x"], row["momentum_y"]])
     e0 = row["total_energy"]

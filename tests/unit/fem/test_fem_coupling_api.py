@@ -78,3 +78,25 @@ def test_initial_stress_is_an_equilibrium_of_the_interior():
     interior = (x > 0.2) & (x < 0.8)
     assert v[interior].max() < 1e-12 * v.max()
     assert v.max() > 0.0
+
+
+def test_advance_holds_the_forces_on_every_substep():
+    """advance(dt, n) is n steps of dt with the same external forces added before each:
+    the same state to round-off, and (Newton's second law, free bar from rest) the
+    momentum is the impulse of the forces held over the kicks, F (n - 1/2) dt."""
+    a, b = _bar(), _bar()
+    end = a.nodes("right_end")
+    f = np.tile([[-4.0, 0.0]], (end.local.size, 1))
+    dt = 0.5 * a.critical_time_step()
+    a.add_nodal_forces(end, f)
+    a.advance(dt, 6)
+    for _ in range(6):
+        b.add_nodal_forces(end, f)
+        b.step(dt)
+    nodes = np.arange(a.num_owned_nodes)
+    assert np.array_equal(a.velocities(nodes), b.velocities(nodes))
+    assert np.array_equal(a.displacements(nodes), b.displacements(nodes))
+    assert a.time == pytest.approx(6 * dt, rel=1e-15)
+    assert a.momentum()[0] == pytest.approx(5.5 * dt * f[:, 0].sum(), rel=1e-12)
+    with pytest.raises(Exception, match="substeps"):
+        a.advance(dt, 0)
