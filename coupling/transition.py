@@ -37,23 +37,49 @@ from .plan import build_plan
 
 
 @njit(cache=True)
-def scatter_band_forces(force, nodes, weights, out_nodal):
-    """out_nodal[nodes[p, a]] += weights[p, a] force[p] (out_nodal (n_nodes, dim) [N])."""
-    for p in range(force.shape[0]):
-        for a in range(nodes.shape[1]):
-            for d in range(force.shape[1]):
-                out_nodal[nodes[p, a], d] += weights[p, a] * force[p, d]
+def band_nodal_forces(mine, alpha, m, dv_dt, gravity, rows, weights, out_nodal):
+    """out_nodal[rows[p, a]] = sum_p N_a(X_p) m_i (dv_i/dt - alpha_p g), i = mine[p]: the band
+    particles' SPH forces less the far field's share of their weight [N] (overwritten)."""
+    out_nodal[:] = 0.0
+    for p in range(mine.shape[0]):
+        i = mine[p]
+        for d in range(out_nodal.shape[1]):
+            f = m[i] * (dv_dt[i, d] - alpha[p] * gravity[d])
+            for a in range(rows.shape[1]):
+                out_nodal[rows[p, a], d] += weights[p, a] * f
 
 
 @njit(cache=True)
-def interpolate_band(nodal, nodes, weights, out):
-    """out[p] = sum_a weights[p, a] nodal[nodes[p, a]]."""
-    for p in range(out.shape[0]):
-        for d in range(out.shape[1]):
-            acc = 0.0
-            for a in range(nodes.shape[1]):
-                acc += weights[p, a] * nodal[nodes[p, a], d]
-            out[p, d] = acc
+def interpolate_band_kinematics(u_nodal, v_nodal, rows, weights, held, lag, out):
+    """out[held[p]] = (N u + lag N v, N v) at band particle p (N_a = weights[p, a] at the
+    nodes rows[p, a]): its displacement carried lag [s] ahead, and its velocity."""
+    dim = u_nodal.shape[1]
+    for p in range(held.shape[0]):
+        q = held[p]
+        for d in range(dim):
+            u = 0.0
+            v = 0.0
+            for a in range(rows.shape[1]):
+                u += weights[p, a] * u_nodal[rows[p, a], d]
+                v += weights[p, a] * v_nodal[rows[p, a], d]
+            out[q, d] = u + lag * v
+            out[q, dim + d] = v
+
+
+@njit(cache=True)
+def move_band_particles(index, reference, kinematics, dt_kick, x, v, dv_dt, v_previous):
+    """x = X + u, v from kinematics ((k, 2 dim): u then v), dv/dt = (v - v_previous) / dt_kick
+    (unless dt_kick = 0) for the band particles index; v_previous <- v."""
+    dim = x.shape[1]
+    for q in range(index.shape[0]):
+        i = index[q]
+        for d in range(dim):
+            vq = kinematics[q, dim + d]
+            x[i, d] = reference[q, d] + kinematics[q, d]
+            if dt_kick > 0.0:
+                dv_dt[i, d] = (vq - v_previous[q, d]) / dt_kick
+            v[i, d] = vq
+            v_previous[q, d] = vq
 
 
 def simplex_gradients(points, cells):
@@ -337,10 +363,11 @@ class TransitionBand:
         far_field.add_lumped_mass(self.nodes.ravel(), extra.ravel())
         self.far_field = far_field
         dim = ps.dim
+        self._mine = self.index[self.held]
+        self._alpha_held = self.alpha[self.held]
         self._nodal = np.zeros((self.touched.size, dim))
-        self._force = np.zeros((self.held.size, dim))
-        self._vals = np.zeros((self.touched.size, dim))
-        self._interpolated = np.zeros((self.held.size, dim))
+        self._u_nodal = np.zeros((self.touched.size, dim))
+        self._v_nodal = np.zeros((self.touched.size, dim))
         # x - X and v of every band particle, [:, :dim] and [:, dim:] (summed over ranks)
         self._kinematics = np.zeros((self.index.size, 2 * dim))
         self._v_previous = ps.v[self.index].copy()
@@ -363,10 +390,8 @@ class BandForcesToFarField(Stage):
         b, ps = self.band, ctx.particles
         if ctx.step == 0:   # the velocities the run starts from (BandKinematics needs them)
             b._v_previous[:] = ps.v[b.index]
-        mine = b.index[b.held]
-        b._force[:] = ps.m[mine, None] * (ps.dv_dt[mine] - b.alpha[b.held, None] * b.gravity)
-        b._nodal[:] = 0.0
-        scatter_band_forces(b._force, b.rows, b.weights, b._nodal)
+        band_nodal_forces(b._mine, b._alpha_held, ps.m, ps.dv_dt, b.gravity, b.rows, b.weights,
+                          b._nodal)
         b.far_field.add_nodal_forces(b.touched, b._nodal)
 
 
@@ -385,27 +410,20 @@ class BandKinematics(Stage):
 
     def __call__(self, ctx):
         b, ps = self.band, ctx.particles
-        ff, dim, idx = b.far_field, ps.dim, b.index
+        ff = b.far_field
         ff.sync_ghosts()   # collective: every rank, whether or not it reads ghosts
-        out, kin = b._interpolated, b._kinematics
-        ff.displacements(b.touched, out=b._vals)
-        interpolate_band(b._vals, b.rows, b.weights, out)
-        kin[b.held, :dim] = out
-        ff.velocities(b.touched, out=b._vals)
-        interpolate_band(b._vals, b.rows, b.weights, out)
-        kin[b.held, dim:] = out
+        ff.displacements(b.touched, out=b._u_nodal)
+        ff.velocities(b.touched, out=b._v_nodal)
+        kin = b._kinematics
         # a subcycled far field's displacement is behind t^{n+1} (FarFieldStep), by 0 else
-        kin[b.held, :dim] += (ctx.time + ctx.dt - ff.time) * out
+        interpolate_band_kinematics(b._u_nodal, b._v_nodal, b.rows, b.weights, b.held,
+                                    ctx.time + ctx.dt - ff.time, kin)
         if ff.comm.size > 1:   # each particle is held by one rank, zeros elsewhere
             ff.comm.Allreduce(MPI.IN_PLACE, kin, op=MPI.SUM)
-        ps.x[idx] = b.reference + kin[:, :dim]
-        v = kin[:, dim:]
         # their acceleration is the far field's, not their own SPH force over their mass:
         # the next step's predicted velocity (PredictVelocity) must use it
-        if ctx.dt_kick > 0.0:
-            ps.dv_dt[idx] = (v - b._v_previous) / ctx.dt_kick
-        ps.v[idx] = v
-        b._v_previous[:] = v
+        move_band_particles(b.index, b.reference, kin, ctx.dt_kick, ps.x, ps.v, ps.dv_dt,
+                            b._v_previous)
         if ff.comm.size > 1:
             kin[:] = 0.0
 
