@@ -136,9 +136,9 @@ class FarFieldStep(Stage):
     n equal substeps of at most its own stable step, the band's forces held on each.
 
     Subcycled, the far field's kicks cover the SPH kick's interval, [t^n - dt_prev / 2,
-    t^n + dt / 2]: n substeps delta with (n - 1/2) delta = t^n + dt / 2 - t_FE reach it from
-    the far field's time t_FE. Its impulse is then exactly the SPH side's, F dt_kick
-    (momentum), centred on t^n where F was computed (no lag, so no energy gain), and a
+    t^n + dt / 2]: n substeps delta with (delta_prev + delta) / 2 + (n - 1) delta = dt_kick.
+    Its impulse is then exactly the SPH side's, F dt_kick (momentum), centred on t^n where
+    F was computed (no lag, so no energy gain), and a
     force balancing the far field's stays balanced on every substep. The far field's
     velocity ends at t^{n+1/2}, with the SPH velocities; its displacement (dt - delta) / 2
     behind t^{n+1} (BandKinematics extrapolates). One substep is the plain step."""
@@ -163,9 +163,11 @@ class FarFieldStep(Stage):
         if not self.subcycle:
             ff.step(ctx.dt)
             return
-        span = ctx.time + 0.5 * ctx.dt - ff.time
-        n = max(1, math.ceil(span / ff.critical_time_step() + 0.5 - 1e-9))
-        ff.advance(span / (n - 0.5), n)
+        # the kicks (delta_prev + delta) / 2 + (n - 1) delta cover dt_kick: from step sizes,
+        # not from absolute times, whose rounding grows with t (momentum to round-off)
+        cover = ctx.dt_kick - 0.5 * ff.last_time_step
+        n = max(1, math.ceil(cover / ff.critical_time_step() + 0.5 - 1e-9))
+        ff.advance(cover / (n - 0.5), n)
 
     def receiver_values(self):
         if self.probe is None:

@@ -25,7 +25,6 @@ from mpi4py import MPI
 from numba import njit
 from scipy import sparse
 from scipy.optimize import lsq_linear
-from scipy.sparse.linalg import lsqr
 from scipy.spatial import cKDTree
 
 from sph.kernels import kernel_derivative, kernel_support
@@ -142,6 +141,74 @@ def fe_unit_stress_matrix(mesh_points, cells):
     return sparse.csr_matrix((vals, (rows, cols)), shape=(n * d, cells.shape[0]))
 
 
+def min_norm_solution(matrix, rhs, refinements=60, tol=0.0, ridge=1e-12):
+    """The minimum-norm least-squares solution d = A^T y of A d = rhs (A sparse, fewer rows
+    than columns), y from (A A^T + eps I) y = r with eps = ridge max diag(A A^T), refined
+    on the residual r = rhs - A d (iterated Tikhonov: it tends to the minimum-norm
+    solution also where A A^T is singular) while max |r| falls and exceeds tol."""
+    from scipy.sparse.linalg import factorized
+    gram = (matrix @ matrix.T).tocsc()
+    eps = ridge * max(float(gram.diagonal().max(initial=0.0)), 1e-300)
+    solve = factorized((gram + eps * sparse.identity(gram.shape[0], format="csc")).tocsc())
+    d = np.zeros(matrix.shape[1])
+    r = np.asarray(rhs, dtype=float)
+    worst = float(np.abs(r).max(initial=0.0))
+    for _ in range(refinements):
+        if worst <= tol:
+            break
+        trial = d + matrix.T @ solve(r)
+        r_trial = rhs - matrix @ trial
+        w_trial = float(np.abs(r_trial).max(initial=0.0))
+        if not w_trial < worst:
+            break
+        d, r, worst = trial, r_trial, w_trial
+    return d
+
+
+def _bounded_corrections(system, r0, lo, hi, tol):
+    """Candidates x, lo <= x <= hi, for min |r0 - system x|: (1) the minimum-norm solution
+    with the entries that leave their bounds held there and the rest solved again until
+    none does (an active set that only grows: quick where the weights far outnumber the
+    equations, as in a 3-D band); (2) where that leaves an imbalance and the system is
+    small, bounded least squares (trust-region reflective, 300 iterations: the 2-D bands,
+    whose equations outnumber their weights); then each is polished by minimum-norm steps
+    on its entries off the bounds, shortened to stay within them. The best one wins."""
+    def worst(x):
+        return float(np.abs(r0 - system @ x).max(initial=0.0))
+
+    def rounds(x, grow):
+        free = np.ones(x.size, dtype=bool)
+        best, last, stalled = x.copy(), worst(x), 0
+        for _ in range(30):
+            cols = np.flatnonzero(free if grow else (x > lo + 1e-12) & (x < hi - 1e-12))
+            if not cols.size or worst(best) < tol or stalled == 10:
+                break
+            step = min_norm_solution(system[:, cols], r0 - system @ x, tol=tol)
+            if not grow:   # the longest part of the step within the bounds
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    room = np.where(step > 0, (hi[cols] - x[cols]) / step,
+                                    np.where(step < 0, (lo[cols] - x[cols]) / step, np.inf))
+                step *= min(1.0, float(room.min()))
+            x = x.copy()
+            x[cols] += step
+            free &= (x >= lo) & (x <= hi)
+            x = np.clip(x, lo, hi)
+            now = worst(x)
+            # ten rounds in a row that gain little: the bounds leave no better solution
+            stalled = stalled + 1 if now > 0.9 * last else 0
+            last = min(last, now)
+            if now < worst(best):
+                best = x
+        return best
+
+    found = [rounds(rounds(np.zeros(system.shape[1]), True), False)]
+    if worst(found[0]) > tol and system.shape[1] <= 5000:
+        x = lsq_linear(system, r0, bounds=(lo, hi), method="trf", tol=1e-12,
+                       lsmr_tol="auto", max_iter=300).x
+        found.append(rounds(np.clip(x, lo, hi), False))
+    return min(found, key=worst)
+
+
 def calibrate_band_weights(fe_matrix, sph_matrix, alpha, weight, keep, vary_cells,
                            vary_particles, w_max=1.0):
     """A change of the FE cell weights alpha and the SPH stress weights w that makes a
@@ -150,9 +217,9 @@ def calibrate_band_weights(fe_matrix, sph_matrix, alpha, weight, keep, vary_cell
     For a uniform stress sigma the FE internal force on node a is sigma . (A alpha)_a, the
     band particles' SPH forces on it sigma . (B w)_a, B = sum_p N_a(X_p) dG_p/dw (G_p the
     pair sums of eq. 18 for sigma = I). Equilibrium needs A alpha = B w on the node
-    components ``keep`` (interior nodes and the free components of roller nodes): bounded
-    least squares on the cells ``vary_cells`` and the particles ``vary_particles``, then a
-    polish of the weights off their bounds.
+    components ``keep`` (interior nodes and the free components of roller nodes), solved
+    for the cells ``vary_cells`` and the particles ``vary_particles`` within bounds
+    (_bounded_corrections).
 
     Returns:
         (alpha, w, imbalance before, after): the imbalance is max |A alpha - B w| over the
@@ -165,40 +232,13 @@ def calibrate_band_weights(fe_matrix, sph_matrix, alpha, weight, keep, vary_cell
     cv, pv = np.flatnonzero(vary_cells), np.flatnonzero(vary_particles)
     alpha_out, w_out = alpha.astype(float).copy(), weight.astype(float).copy()
     if kept.size and (cv.size or pv.size):
-        system = sparse.hstack([fe_matrix[kept][:, cv], -sph_matrix[kept][:, pv]]).tocsr()
+        system = sparse.hstack([fe_matrix[kept][:, cv], -sph_matrix[kept][:, pv]]).tocsc()
         # weights stay in [0, 1.5] (cells) and [0, 1.5 w_max] (particles): a negative weight
         # would be a negative stiffness, a large one would shorten the stable step (the
         # masses keep their nominal shares); [0, 1] was infeasible on some meshes
         lo = np.concatenate([-alpha_out[cv], -w_out[pv]])
         hi = np.concatenate([1.5 - alpha_out[cv], 1.5 * w_max - w_out[pv]])
-        iters = min(50 * system.shape[1], 20000)
-        # the minimum-norm correction first (one sparse solve); bounded least squares (slow:
-        # over 10 min for a 3-D band of 10k weights) only if that leaves the bounds, then
-        # a polish of the weights off their bounds (trf converges slowly near the end): a
-        # least-squares step on those, shortened to stay within the bounds
-        sol = lsqr(system, r0, atol=1e-16, btol=1e-16, conlim=1e16, iter_lim=iters)[0]
-        if np.any(sol < lo) or np.any(sol > hi):
-            sol = lsq_linear(system, r0, bounds=(lo, hi), method="trf", tol=1e-12,
-                             lsmr_tol="auto", max_iter=300).x
-        last, stalled = np.inf, 0
-        for _ in range(30):
-            res = r0 - system @ sol
-            inner = np.flatnonzero((sol > lo + 1e-12) & (sol < hi - 1e-12))
-            worst = float(np.abs(res).max())
-            # a round whose step a bound cuts short may gain little (the patch column
-            # needed several such in a row); ten in a row mean an infeasible system
-            stalled = stalled + 1 if worst > 0.9 * last else 0
-            if not inner.size or worst < 1e-14 * scale or stalled == 10:
-                break
-            last = min(last, worst)
-            step = lsqr(system[:, inner], res, atol=1e-16, btol=1e-16, conlim=1e16,
-                        iter_lim=iters)[0]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(step > 0, (hi[inner] - sol[inner]) / step,
-                                np.where(step < 0, (lo[inner] - sol[inner]) / step, np.inf))
-            t = min(1.0, float(room.min()))
-            sol[inner] += t * step
-            sol = np.clip(sol, lo, hi)
+        sol = _bounded_corrections(system, r0, lo, hi, 1e-14 * scale)
         alpha_out[cv] += sol[:cv.size]
         w_out[pv] += sol[cv.size:]
     r1 = (sph_matrix @ w_out - fe_matrix @ alpha_out)[kept]

@@ -492,6 +492,11 @@ class FarField:
         return self._time
 
     @property
+    def last_time_step(self) -> float:
+        """dt of the last step (0 before the first, or after set_state) [s]."""
+        return self._dt_prev
+
+    @property
     def step_count(self) -> int:
         """Steps taken."""
         return self._steps

@@ -45,15 +45,23 @@ def test_coupled_pounder_energy_enters_the_soil():
 def test_crater_scene_at_test_resolution(tmp_path):
     """scenes/dr_crater.toml at 250 mm spacing to 0.1 s through `crater run`: it finishes,
     the crater depth is positive and finite, the budget closes within 2%, the receivers
-    report peak velocities."""
+    report peak velocities; `crater check` reports the 3-D band calibrated (a uniform
+    stress an equilibrium to 1e-10 of the band force, from about 0.1)."""
     s = 250.0
     # a kernel support, the band and a kernel support beyond the hole, in whole spacings
     radius, depth = s * math.ceil((1200 + 12 * s) / s), s * math.ceil((1500 + 12 * s) / s)
-    r = crater("run", f"{ROOT}/scenes/dr_crater.toml", "-o", str(tmp_path / "out"),
-               "--set", f"sph.spacing={s}", "--set", f"far_field.element_size={s}",
-               "--set", f"bodies.0.radius={radius}", "--set", f"bodies.0.length={depth}",
-               "--set", f"bodies.0.center=[0,0,{-depth}]",
-               "--set", f"bodies.0.min=[0,0,{-depth}]", "--set", "run.end_time=0.1", cwd=tmp_path)
+    args = [f"{ROOT}/scenes/dr_crater.toml",
+            "--set", f"sph.spacing={s}", "--set", f"far_field.element_size={s}",
+            "--set", f"bodies.0.radius={radius}", "--set", f"bodies.0.length={depth}",
+            "--set", f"bodies.0.center=[0,0,{-depth}]",
+            "--set", f"bodies.0.min=[0,0,{-depth}]", "--set", "run.end_time=0.1"]
+    r = crater("check", *args, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    line = next(x for x in r.stdout.splitlines() if "uniform-stress imbalance" in x)
+    before, after = (float(v) for v in
+                     line.split("imbalance ")[1].split(";")[0].split(" -> "))
+    assert before > 0.05 and after < 1e-10, line
+    r = crater("run", *args, "-o", str(tmp_path / "out"), cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     summary = json.load(open(tmp_path / "out" / "summary.json"))
     assert summary["status"] == "done"

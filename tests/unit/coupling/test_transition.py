@@ -7,7 +7,8 @@ from scipy import sparse
 import meshes
 from coupling.transition import (boundary_equations, calibrate_band_weights,
                                  fe_unit_stress_matrix, lattice_traction_factor,
-                                 locate_in_mesh, simplex_gradients, unit_stress_forces)
+                                 locate_in_mesh, min_norm_solution, simplex_gradients,
+                                 unit_stress_forces)
 from tests.helpers import elastic_column, simulation
 
 
@@ -82,6 +83,42 @@ def test_calibrate_band_weights_solves_a_feasible_system_within_bounds():
     assert before > 1e-3 and after < 1e-12
     assert a.min() >= 0.0 and a.max() <= 1.5
     assert np.array_equal(w_out, w)
+
+
+def test_min_norm_solution_is_the_pseudo_inverse_solution():
+    """Against its definition, pinv(A) b, on a wide sparse matrix with dependent rows (A A^T
+    singular): the same solution to 1e-10, and A d = b to round-off where b is in range."""
+    rng = np.random.default_rng(5)
+    dense = rng.random((40, 300)) * (rng.random((40, 300)) < 0.1)
+    dense[30:] = dense[:10] + dense[10:20]          # ten dependent rows
+    b = dense @ rng.normal(size=300)
+    d = min_norm_solution(sparse.csr_matrix(dense), b)
+    ref = np.linalg.pinv(dense) @ b
+    assert np.abs(d - ref).max() < 1e-10 * np.abs(ref).max()
+    assert np.abs(dense @ d - b).max() < 1e-12 * np.abs(b).max()
+
+
+def test_calibrate_band_weights_holds_the_bounds_where_the_min_norm_leaves_them():
+    """A wide system (far more weights than equations, as a 3-D band has) whose
+    minimum-norm correction takes some weights below 0: the calibration still balances it
+    to round-off with every weight in its bounds ([0, 1.5] cells, [0, 1.5 w_max] particles)."""
+    rng = np.random.default_rng(7)
+    rows, cells, parts = 30, 400, 300
+    A = sparse.random(rows, cells, density=0.08, random_state=rng, format="csr")
+    B = sparse.random(rows, parts, density=0.08, random_state=rng, format="csr")
+    alpha, w = rng.uniform(0.0, 0.3, cells), rng.uniform(0.0, 0.3, parts)
+    # a target that the nominal weights miss by a lot
+    alpha0 = alpha.copy()
+    alpha0[:40] += 1.0
+    system = sparse.hstack([A, -B]).tocsr()
+    step = min_norm_solution(system, (B @ w - A @ alpha0))
+    lo = np.concatenate([-alpha0, -w])
+    assert np.any(step < lo), "the test needs a minimum-norm step that leaves the bounds"
+    a, w_out, before, after = calibrate_band_weights(A, B, alpha0, w, np.ones(rows, bool),
+                                                     np.ones(cells, bool), np.ones(parts, bool),
+                                                     w_max=1.0)
+    assert before > 0.1 and after < 1e-12, (before, after)
+    assert a.min() >= 0.0 and a.max() <= 1.5 and w_out.min() >= 0.0 and w_out.max() <= 1.5
 
 
 def test_lattice_traction_factor_is_the_free_end_traction_of_a_unit_stress():
