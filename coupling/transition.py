@@ -13,7 +13,8 @@ nodes through the same shape functions, their inertia (1 - alpha) m_p to the lum
   0.99), so the SPH stress weights are divided by b; and the SPH pair sums and the FE cell
   integrals spread grad(alpha) . sigma differently, so the FE stiffness weights and the
   band particles' stress weights are calibrated once at the start until the two agree at
-  every node (``couple_far_field``): a uniform stress is then an equilibrium to round-off;
+  every node (``couple_far_field``, ``calibrate_band_weights``): a uniform stress is then
+  an equilibrium to round-off in 2-D and to 1e-8 of the band force in 3-D;
 - energy: the band's kinetic energy is the FE's; the forces the band hands to the FE do the
   work the particles would have taken, so they are internal to the coupled budget.
 """
@@ -141,22 +142,48 @@ def fe_unit_stress_matrix(mesh_points, cells):
     return sparse.csr_matrix((vals, (rows, cols)), shape=(n * d, cells.shape[0]))
 
 
-def min_norm_solution(matrix, rhs, refinements=60, tol=0.0, ridge=1e-12):
-    """The minimum-norm least-squares solution d = A^T y of A d = rhs (A sparse, fewer rows
-    than columns), y from (A A^T + eps I) y = r with eps = ridge max diag(A A^T), refined
-    on the residual r = rhs - A d (iterated Tikhonov: it tends to the minimum-norm
-    solution also where A A^T is singular) while max |r| falls and exceeds tol."""
-    from scipy.sparse.linalg import factorized
-    gram = (matrix @ matrix.T).tocsc()
+def spd_solver(matrix):
+    """fn(b) -> x solving M x = b for a sparse symmetric positive definite M: a Cholesky
+    factorisation (PETSc with MUMPS, on this rank alone)."""
+    from petsc4py import PETSc
+    m = matrix.tocsr()
+    mat = PETSc.Mat().createAIJ(size=m.shape, csr=(m.indptr.astype(PETSc.IntType),
+                                                   m.indices.astype(PETSc.IntType), m.data),
+                                comm=PETSc.COMM_SELF)
+    mat.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+    ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
+    ksp.setOperators(mat)
+    ksp.setType("preonly")
+    ksp.getPC().setType("cholesky")
+    ksp.getPC().setFactorSolverType("mumps")
+    ksp.setUp()
+    b, x = mat.createVecLeft(), mat.createVecRight()
+
+    def solve(rhs):
+        b.setArray(rhs)
+        ksp.solve(b, x)
+        return x.getArray().copy()
+    return solve
+
+
+def min_norm_solution(matrix, rhs, scale=None, refinements=10, tol=0.0, ridge=1e-14):
+    """The least-squares solution of A d = rhs (A sparse, fewer rows than columns) of least
+    norm |d / scale| (scale (n,) > 0, default 1; a zero scale holds that entry at 0):
+    d = D A^T y, D = diag(scale^2), y from (A D A^T + eps I) y = r, eps = ridge max diag,
+    refined on the residual r = rhs - A d (iterated Tikhonov: it tends to the minimum-norm
+    solution also where A D A^T is singular) while max |r| falls and exceeds tol."""
+    dd = np.ones(matrix.shape[1]) if scale is None else np.asarray(scale, dtype=float) ** 2
+    scaled = (matrix @ sparse.diags(dd)).tocsr()
+    gram = (scaled @ matrix.T).tocsr()
     eps = ridge * max(float(gram.diagonal().max(initial=0.0)), 1e-300)
-    solve = factorized((gram + eps * sparse.identity(gram.shape[0], format="csc")).tocsc())
+    solve = spd_solver(gram + eps * sparse.identity(gram.shape[0], format="csr"))
     d = np.zeros(matrix.shape[1])
     r = np.asarray(rhs, dtype=float)
     worst = float(np.abs(r).max(initial=0.0))
     for _ in range(refinements):
         if worst <= tol:
             break
-        trial = d + matrix.T @ solve(r)
+        trial = d + scaled.T @ solve(r)
         r_trial = rhs - matrix @ trial
         w_trial = float(np.abs(r_trial).max(initial=0.0))
         if not w_trial < worst:
@@ -165,33 +192,30 @@ def min_norm_solution(matrix, rhs, refinements=60, tol=0.0, ridge=1e-12):
     return d
 
 
-def _bounded_corrections(system, r0, lo, hi, tol):
-    """Candidates x, lo <= x <= hi, for min |r0 - system x|: (1) the minimum-norm solution
-    with the entries that leave their bounds held there and the rest solved again until
-    none does (an active set that only grows: quick where the weights far outnumber the
-    equations, as in a 3-D band); (2) where that leaves an imbalance and the system is
-    small, bounded least squares (trust-region reflective, 300 iterations: the 2-D bands,
-    whose equations outnumber their weights); then each is polished by minimum-norm steps
-    on its entries off the bounds, shortened to stay within them. The best one wins."""
+def _bounded_corrections(system, r0, lo, hi, nominal, tol):
+    """x, lo <= x <= hi, for min |r0 - system x| (the weights' changes; nominal: the
+    weights as fractions of their upper bounds). First the correction of least relative
+    change |x / nominal| (a weight at 0 stays there), the few weights it takes out of
+    their bounds held there and the rest solved again: in 3-D bands (far more weights
+    than equations) one to three factorisations, to an imbalance of 1e-8 or less. Small systems (2-D bands, whose equations outnumber their weights)
+    also get bounded least squares (trust-region reflective, 300 iterations), each
+    candidate polished by minimum-norm steps on its entries off the bounds, shortened to
+    stay within them; the best wins."""
     def worst(x):
         return float(np.abs(r0 - system @ x).max(initial=0.0))
 
-    def rounds(x, grow):
-        free = np.ones(x.size, dtype=bool)
-        best, last, stalled = x.copy(), worst(x), 0
+    def polish(x):
+        best, last, stalled = x, worst(x), 0
         for _ in range(30):
-            cols = np.flatnonzero(free if grow else (x > lo + 1e-12) & (x < hi - 1e-12))
+            cols = np.flatnonzero((x > lo + 1e-12) & (x < hi - 1e-12))
             if not cols.size or worst(best) < tol or stalled == 10:
                 break
             step = min_norm_solution(system[:, cols], r0 - system @ x, tol=tol)
-            if not grow:   # the longest part of the step within the bounds
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    room = np.where(step > 0, (hi[cols] - x[cols]) / step,
-                                    np.where(step < 0, (lo[cols] - x[cols]) / step, np.inf))
-                step *= min(1.0, float(room.min()))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                room = np.where(step > 0, (hi[cols] - x[cols]) / step,
+                                np.where(step < 0, (lo[cols] - x[cols]) / step, np.inf))
             x = x.copy()
-            x[cols] += step
-            free &= (x >= lo) & (x <= hi)
+            x[cols] += min(1.0, float(room.min())) * step
             x = np.clip(x, lo, hi)
             now = worst(x)
             # ten rounds in a row that gain little: the bounds leave no better solution
@@ -201,11 +225,19 @@ def _bounded_corrections(system, r0, lo, hi, tol):
                 best = x
         return best
 
-    found = [rounds(rounds(np.zeros(system.shape[1]), True), False)]
+    x, scale = np.zeros(system.shape[1]), np.asarray(nominal, dtype=float).copy()
+    for _ in range(10):   # the few weights that leave their bounds are held there
+        x = x + min_norm_solution(system, r0 - system @ x, scale=scale, tol=tol)
+        out = (x < lo) | (x > hi)
+        x = np.clip(x, lo, hi)
+        if not out.any():
+            break
+        scale[out] = 0.0
+    found = [x]
     if worst(found[0]) > tol and system.shape[1] <= 5000:
         x = lsq_linear(system, r0, bounds=(lo, hi), method="trf", tol=1e-12,
                        lsmr_tol="auto", max_iter=300).x
-        found.append(rounds(np.clip(x, lo, hi), False))
+        found = [polish(found[0]), polish(np.clip(x, lo, hi))]
     return min(found, key=worst)
 
 
@@ -238,7 +270,8 @@ def calibrate_band_weights(fe_matrix, sph_matrix, alpha, weight, keep, vary_cell
         # masses keep their nominal shares); [0, 1] was infeasible on some meshes
         lo = np.concatenate([-alpha_out[cv], -w_out[pv]])
         hi = np.concatenate([1.5 - alpha_out[cv], 1.5 * w_max - w_out[pv]])
-        sol = _bounded_corrections(system, r0, lo, hi, 1e-14 * scale)
+        nominal = np.concatenate([alpha_out[cv] / 1.5, w_out[pv] / (1.5 * w_max)])
+        sol = _bounded_corrections(system, r0, lo, hi, nominal, 1e-14 * scale)
         alpha_out[cv] += sol[:cv.size]
         w_out[pv] += sol[cv.size:]
     r1 = (sph_matrix @ w_out - fe_matrix @ alpha_out)[kept]

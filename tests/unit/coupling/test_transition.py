@@ -7,7 +7,7 @@ from scipy import sparse
 import meshes
 from coupling.transition import (boundary_equations, calibrate_band_weights,
                                  fe_unit_stress_matrix, lattice_traction_factor,
-                                 locate_in_mesh, min_norm_solution, simplex_gradients,
+                                 locate_in_mesh, min_norm_solution, simplex_gradients, spd_solver,
                                  unit_stress_forces)
 from tests.helpers import elastic_column, simulation
 
@@ -83,6 +83,18 @@ def test_calibrate_band_weights_solves_a_feasible_system_within_bounds():
     assert before > 1e-3 and after < 1e-12
     assert a.min() >= 0.0 and a.max() <= 1.5
     assert np.array_equal(w_out, w)
+
+
+def test_spd_solver_solves_a_symmetric_positive_definite_system():
+    """M x = b for a sparse SPD M (a 1-D Laplacian plus the identity): the residual is at
+    round-off, the same solver answers several right-hand sides."""
+    n = 200
+    m = sparse.diags([-np.ones(n - 1), 3.0 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1])
+    solve = spd_solver(m)
+    rng = np.random.default_rng(3)
+    for _ in range(2):
+        b = rng.normal(size=n)
+        assert np.abs(m @ solve(b) - b).max() < 1e-13 * np.abs(b).max()
 
 
 def test_min_norm_solution_is_the_pseudo_inverse_solution():
