@@ -8,7 +8,9 @@ README), runs `--steps` steps and times every stage of the plan. The stages fall
 groups: exchange (BandForcesToFarField, BandKinematics: the transition band's forces onto
 the nodes and its particles' kinematics), far field (FarFieldTimeStep, FarFieldStep) and SPH
 (all the others, the pounder's contact included). Setup (mesh, band calibration, numba
-compile on a first run) is reported apart. Not a test.
+compile on a first run) is reported apart. The wall time to end_time is estimated with
+the dt of the timed steps; after the impact the real run takes smaller steps (at 48 mm,
+3,780 steps, not 2,610). Not a test.
 """
 
 from __future__ import annotations

@@ -138,10 +138,10 @@ class FarFieldStep(Stage):
     Subcycled, the far field's kicks cover the SPH kick's interval, [t^n - dt_prev / 2,
     t^n + dt / 2]: n substeps delta with (delta_prev + delta) / 2 + (n - 1) delta = dt_kick.
     Its impulse is then exactly the SPH side's, F dt_kick (momentum), centred on t^n where
-    F was computed (no lag, so no energy gain), and a
-    force balancing the far field's stays balanced on every substep. The far field's
-    velocity ends at t^{n+1/2}, with the SPH velocities; its displacement (dt - delta) / 2
-    behind t^{n+1} (BandKinematics extrapolates). One substep is the plain step."""
+    F was computed (no lag, so no energy gain), and a force balancing the far field's
+    stays balanced on every substep. The far field's velocity ends at t^{n+1/2}, with the
+    SPH velocities; its displacement (dt - delta) / 2 behind t^{n+1} (BandKinematics
+    carries it there). One substep is the plain step (docs/coupling.md)."""
     far_field: object
     receivers: dict          # name -> index into the probe
     probe: object

@@ -194,13 +194,15 @@ def min_norm_solution(matrix, rhs, scale=None, refinements=10, tol=0.0, ridge=1e
 
 def _bounded_corrections(system, r0, lo, hi, nominal, tol):
     """x, lo <= x <= hi, for min |r0 - system x| (the weights' changes; nominal: the
-    weights as fractions of their upper bounds). First the correction of least relative
-    change |x / nominal| (a weight at 0 stays there), the few weights it takes out of
-    their bounds held there and the rest solved again: in 3-D bands (far more weights
-    than equations) one to three factorisations, to an imbalance of 1e-8 or less. Small systems (2-D bands, whose equations outnumber their weights)
-    also get bounded least squares (trust-region reflective, 300 iterations), each
-    candidate polished by minimum-norm steps on its entries off the bounds, shortened to
-    stay within them; the best wins."""
+    weights as fractions of their upper bounds).
+
+    First the correction of least relative change |x / nominal| (a weight at 0 stays
+    there), the few weights it takes out of their bounds held there and the rest solved
+    again: in 3-D bands (far more weights than equations) one to three factorisations, to
+    an imbalance of 1e-8 or less. Small systems (2-D bands, whose equations outnumber
+    their weights) also get bounded least squares (trust-region reflective, 300
+    iterations); each candidate is polished by minimum-norm steps on its entries off the
+    bounds, shortened to stay within them, and the best wins."""
     def worst(x):
         return float(np.abs(r0 - system @ x).max(initial=0.0))
 
@@ -431,13 +433,12 @@ class TransitionBand:
         # the share of each particle's weight that is not in the far field's own gravity
         share = ps.require("gravity_share", (), fill=1.0)
         share[self.index] = 1.0 - self.alpha
-        mine = self.index[self.held]
-        extra = ((1.0 - self.alpha[self.held]) * ps.m[mine])[:, None] * self.weights
+        self._mine = self.index[self.held]
+        self._alpha_held = self.alpha[self.held]
+        extra = ((1.0 - self._alpha_held) * ps.m[self._mine])[:, None] * self.weights
         far_field.add_lumped_mass(self.nodes.ravel(), extra.ravel())
         self.far_field = far_field
         dim = ps.dim
-        self._mine = self.index[self.held]
-        self._alpha_held = self.alpha[self.held]
         self._nodal = np.zeros((self.touched.size, dim))
         self._u_nodal = np.zeros((self.touched.size, dim))
         self._v_nodal = np.zeros((self.touched.size, dim))
