@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import kernel_derivative, kernel_support
+from .kernels import kernel_derivative, kernel_support, kernel_value
 
 
 @njit(cache=True, parallel=True)
@@ -195,6 +195,26 @@ def compute_velocity_gradient_and_density_rate(kernel, x, v, m, rho, h, nbr_star
         out_velocity_gradient[i, 2, 1] = l21
         out_velocity_gradient[i, 2, 2] = l22
         out_drho_dt[i] = -rho[i] * (l00 + l11 + l22)
+
+
+@njit(cache=True, parallel=True)
+def compute_shepard_sum(kernel, x, m, rho, h, nbr_start, nbr_index, n_real, out):
+    """S_i = V_i W(0, h_i) + sum_j V_j W_ij, V = m / rho: 1 for a full kernel support,
+    about 1/2 on a free surface (eq. 2 discretised); out (n_real,) [-] overwritten."""
+    dim = x.shape[1]
+    kappa = kernel_support(kernel)
+    for i in prange(n_real):
+        acc = m[i] / rho[i] * kernel_value(kernel, dim, 0.0, h[i])
+        for k in range(nbr_start[i], nbr_start[i + 1]):
+            j = nbr_index[k]
+            r2 = 0.0
+            for d in range(dim):
+                r2 += (x[i, d] - x[j, d]) ** 2
+            hij = 0.5 * (h[i] + h[j])
+            if r2 >= (kappa * hij) ** 2:
+                continue
+            acc += m[j] / rho[j] * kernel_value(kernel, dim, math.sqrt(r2), hij)
+        out[i] = acc
 
 
 @njit(cache=True, parallel=True)
