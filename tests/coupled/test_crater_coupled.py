@@ -10,6 +10,8 @@ import copy
 import json
 import math
 
+import pytest
+
 from tests.coupled.test_coupled_section import SECTION
 from tests.helpers import ROOT, crater, simulation
 
@@ -69,3 +71,21 @@ def test_crater_scene_at_test_resolution(tmp_path):
     assert summary["energy_error"] < 0.02
     assert set(summary["ppv"]) == {"r2", "r3", "r4"} and summary["ppv"]["r2"] > 0.0
     assert summary["fem_nodes"] > 0
+
+
+@pytest.mark.parametrize("override, words", [
+    ("impactor.gap=-100", "impactor.gap"),                         # pounder inside the ground
+    ('far_field.material="soil"', "the far field is linear elastic"),  # MAT_005 in the FE
+    ('far_field.material="steel"', "unknown material 'steel'"),
+    ("far_field.element_size=400", "within a factor of two"),       # mesh vs spacing
+])
+def test_crater_scene_bad_input_exits_2_with_one_line(tmp_path, override, words):
+    """The issue's bad input on the crater scene: exit code 2, one line naming the
+    problem, nothing written."""
+    out = tmp_path / "never"
+    r = crater("run", f"{ROOT}/scenes/dr_crater.toml", "-o", str(out), "--set", override,
+               cwd=tmp_path)
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], lines
+    assert not out.exists()
