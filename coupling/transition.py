@@ -167,8 +167,8 @@ def spd_solver(matrix):
 
 
 def min_norm_solution(matrix, rhs, scale=None, refinements=10, tol=0.0, ridge=1e-14):
-    """The least-squares solution of A d = rhs (A sparse, fewer rows than columns) of least
-    norm |d / scale| (scale (n,) > 0, default 1; a zero scale holds that entry at 0):
+    """The least-squares solution of A d = rhs (A sparse; the normal equations are
+    rows x rows, so it suits wide systems) of least norm |d / scale| (scale (n,) > 0, default 1; a zero scale holds that entry at 0):
     d = D A^T y, D = diag(scale^2), y from (A D A^T + eps I) y = r, eps = ridge max diag,
     refined on the residual r = rhs - A d (iterated Tikhonov: it tends to the minimum-norm
     solution also where A D A^T is singular) while max |r| falls and exceeds tol."""
