@@ -167,9 +167,9 @@ def spd_solver(matrix):
 
 
 def min_norm_solution(matrix, rhs, scale=None, refinements=10, tol=0.0, ridge=1e-14):
-    """The least-squares solution of A d = rhs (A sparse; the normal equations are
-    rows x rows, so it suits wide systems) of least norm |d / scale| (scale (n,) > 0, default 1; a zero scale holds that entry at 0):
-    d = D A^T y, D = diag(scale^2), y from (A D A^T + eps I) y = r, eps = ridge max diag,
+    """The least-squares solution of A d = rhs (A sparse; the normal equations are rows x
+    rows, so it suits wide systems) of least norm |d / scale| (scale (n,) > 0, default 1;
+    a zero scale holds that entry at 0): d = D A^T y, D = diag(scale^2), y from (A D A^T + eps I) y = r, eps = ridge max diag,
     refined on the residual r = rhs - A d (iterated Tikhonov: it tends to the minimum-norm
     solution also where A D A^T is singular) while max |r| falls and exceeds tol."""
     dd = np.ones(matrix.shape[1]) if scale is None else np.asarray(scale, dtype=float) ** 2
@@ -207,10 +207,12 @@ def _bounded_corrections(system, r0, lo, hi, nominal, tol):
         return float(np.abs(r0 - system @ x).max(initial=0.0))
 
     def polish(x):
-        best, last, stalled = x, worst(x), 0
+        x_best, best = x, worst(x)
+        last = best
+        stalled = 0
         for _ in range(30):
             cols = np.flatnonzero((x > lo + 1e-12) & (x < hi - 1e-12))
-            if not cols.size or worst(best) < tol or stalled == 10:
+            if not cols.size or best < tol or stalled == 10:
                 break
             step = min_norm_solution(system[:, cols], r0 - system @ x, tol=tol)
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -223,9 +225,9 @@ def _bounded_corrections(system, r0, lo, hi, nominal, tol):
             # ten rounds in a row that gain little: the bounds leave no better solution
             stalled = stalled + 1 if now > 0.9 * last else 0
             last = min(last, now)
-            if now < worst(best):
-                best = x
-        return best
+            if now < best:
+                best, x_best = now, x
+        return x_best
 
     x, scale = np.zeros(system.shape[1]), np.asarray(nominal, dtype=float).copy()
     for _ in range(10):   # the few weights that leave their bounds are held there
@@ -421,13 +423,13 @@ class TransitionBand:
             raise ValueError(f"{missing} band particles lie outside the far-field mesh: the "
                              "mesh must cover the band")
         self.held = np.asarray(held, dtype=np.int64)
-        self.nodes = np.ascontiguousarray(nodes).astype(np.int64)
+        nodes = np.asarray(nodes, dtype=np.int64)
         self.weights = np.ascontiguousarray(weights)
-        self.touched = np.unique(self.nodes)
-        # local node -> row in the touched list
-        self.row_of = np.full(int(self.touched.max(initial=-1)) + 1, -1, dtype=np.int64)
-        self.row_of[self.touched] = np.arange(self.touched.size)
-        self.rows = self.row_of[self.nodes]
+        self.touched = np.unique(nodes)
+        # rows into the touched nodes of each held particle's cell (N_a = weights)
+        row_of = np.full(int(self.touched.max(initial=-1)) + 1, -1, dtype=np.int64)
+        row_of[self.touched] = np.arange(self.touched.size)
+        self.rows = np.ascontiguousarray(row_of[nodes])
         self.gravity = np.asarray(gravity, dtype=float)
         ps.free[self.index] = False
         # the share of each particle's weight that is not in the far field's own gravity
@@ -436,7 +438,7 @@ class TransitionBand:
         self._mine = self.index[self.held]
         self._alpha_held = self.alpha[self.held]
         extra = ((1.0 - self._alpha_held) * ps.m[self._mine])[:, None] * self.weights
-        far_field.add_lumped_mass(self.nodes.ravel(), extra.ravel())
+        far_field.add_lumped_mass(nodes.ravel(), extra.ravel())
         self.far_field = far_field
         dim = ps.dim
         self._nodal = np.zeros((self.touched.size, dim))

@@ -348,6 +348,7 @@ class FarField:
         self._f_ext_fn = fem.Function(self.V)
         self._f_ext_all = self._f_ext_fn.x.array
         self._f_ext = self._f_ext_all[:nd]
+        self._f_held = np.zeros(nd)   # the forces advance() holds over its substeps
         self._u_ref = np.zeros(nd)
         self._ku_ref = np.zeros(nd)
 
@@ -740,9 +741,9 @@ class FarField:
         if self.comm.size > 1:  # collective: forces put on ghost nodes go to their owners
             self._f_ext_fn.x.scatter_reverse(la.ScatterMode.add)
             self._f_ext_all[self._n_owned_dofs:] = 0.0
-        forces = self._f_ext.copy()
+        self._f_held[:] = self._f_ext
         for _ in range(substeps):
-            self._f_ext[:] = forces
+            self._f_ext[:] = self._f_held
             self.step(dt)
         return self._energies
 

@@ -1,5 +1,6 @@
 """Shared by the tests: build and run scenes given as dictionaries."""
 import copy
+import math
 import os
 import subprocess
 import sys
@@ -17,6 +18,22 @@ def crater(*args, cwd):
     """Run `python -m coupling *args` (the `crater` command) in cwd; CompletedProcess."""
     return subprocess.run([sys.executable, "-m", "coupling", *args], cwd=cwd, capture_output=True,
                           text=True, env={**os.environ, "PYTHONPATH": ROOT}, timeout=600)
+
+
+def crater_overrides(spacing=250.0):
+    """`--set` values (key=value) for scenes/dr_crater.toml at a coarser spacing [mm]: the
+    far field's elements the same size, the SPH cylinder a kernel support, the band and a
+    kernel support (12 spacings) beyond the 1200 mm x 1500 mm near field, in whole spacings."""
+    radius = spacing * math.ceil((1200 + 12 * spacing) / spacing)
+    depth = spacing * math.ceil((1500 + 12 * spacing) / spacing)
+    return [f"sph.spacing={spacing}", f"far_field.element_size={spacing}",
+            f"bodies.0.radius={radius}", f"bodies.0.length={depth}",
+            f"bodies.0.center=[0,0,{-depth}]", f"bodies.0.min=[0,0,{-depth}]"]
+
+
+def set_args(overrides):
+    """["--set", o1, "--set", o2, ...] for the command line."""
+    return [a for o in overrides for a in ("--set", o)]
 
 
 def simulation(raw):

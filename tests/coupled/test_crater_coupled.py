@@ -13,7 +13,7 @@ import math
 import pytest
 
 from tests.coupled.test_coupled_section import SECTION
-from tests.helpers import ROOT, crater, simulation
+from tests.helpers import ROOT, crater, crater_overrides, set_args, simulation
 
 
 def soil_and_pounder_energies(sim, first, last):
@@ -49,14 +49,8 @@ def test_crater_scene_at_test_resolution(tmp_path):
     the crater depth is positive and finite, the budget closes within 2%, the receivers
     report peak velocities; `crater check` reports the 3-D band calibrated (a uniform
     stress an equilibrium to 1e-10 of the band force, from about 0.1)."""
-    s = 250.0
-    # a kernel support, the band and a kernel support beyond the hole, in whole spacings
-    radius, depth = s * math.ceil((1200 + 12 * s) / s), s * math.ceil((1500 + 12 * s) / s)
     args = [f"{ROOT}/scenes/dr_crater.toml",
-            "--set", f"sph.spacing={s}", "--set", f"far_field.element_size={s}",
-            "--set", f"bodies.0.radius={radius}", "--set", f"bodies.0.length={depth}",
-            "--set", f"bodies.0.center=[0,0,{-depth}]",
-            "--set", f"bodies.0.min=[0,0,{-depth}]", "--set", "run.end_time=0.1"]
+            *set_args(crater_overrides(250.0) + ["run.end_time=0.1"])]
     r = crater("check", *args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     line = next(x for x in r.stdout.splitlines() if "uniform-stress imbalance" in x)

@@ -5,7 +5,6 @@ included. Reference: eq. (2), S = 1 for a full support; the outer row of a free 
 half a spacing inside it (the column's free end), has S = 0.78, which the criterion tells
 apart. Measured: |S - 1| at most 2.4e-4 across the column's band, 8.1e-4 across the
 crater scene's."""
-import math
 
 import numpy as np
 
@@ -15,7 +14,7 @@ from coupling.transition import build_neighbours
 from sph.rates import compute_shepard_sum
 from sph.stages import MomentumAndEnergy
 from tests.coupled.test_band_column import DX, L, SPH_START, coupled_column
-from tests.helpers import ROOT
+from tests.helpers import ROOT, crater_overrides
 
 
 def shepard(sim):
@@ -48,13 +47,8 @@ def test_crater_scene_interface_keeps_a_full_support():
     """dr_crater at 250 mm: every particle within a kernel support of the far field's
     interface (the near-field hole) or inside the band, and a support or more below the
     ground and from the SPH block's outer faces, has S within 5% of 1."""
-    s_mm = 250.0
-    radius = s_mm * math.ceil((1200 + 12 * s_mm) / s_mm)
-    depth = s_mm * math.ceil((1500 + 12 * s_mm) / s_mm)
-    scene = load_scene(f"{ROOT}/scenes/dr_crater.toml", [
-        f"sph.spacing={s_mm}", f"far_field.element_size={s_mm}",
-        f"bodies.0.radius={radius}", f"bodies.0.length={depth}",
-        f"bodies.0.center=[0,0,{-depth}]", f"bodies.0.min=[0,0,{-depth}]"])
+    scene = load_scene(f"{ROOT}/scenes/dr_crater.toml", crater_overrides(250.0))
+    radius, depth = scene.bodies[0].radius, scene.bodies[0].length   # [m]
     sim = build_simulation(scene)
     s = shepard(sim)
     ps = sim.particles
@@ -64,8 +58,8 @@ def test_crater_scene_interface_keeps_a_full_support():
     d = near_field_distance(scene.far_field, 3)(x)
     zone = 3 * dx
     near_interface = (d > -reach) & (d < zone + 6 * dx)
-    away = ((x[:, 2] < -reach) & (np.linalg.norm(x[:, :2], axis=1) < radius / 1e3 - reach)
-            & (x[:, 2] > -depth / 1e3 + reach))
+    away = ((x[:, 2] < -reach) & (np.linalg.norm(x[:, :2], axis=1) < radius - reach)
+            & (x[:, 2] > -depth + reach))
     pick = near_interface & away
     assert pick.sum() > 100
     assert np.abs(s[pick] - 1.0).max() < 0.05, np.abs(s[pick] - 1.0).max()

@@ -5,7 +5,6 @@ serial run; the same history (energies, momenta, pounder, crater, receivers) to 
 quantity's scale (energies: of the total energy), the same summary (issue: coupled run)."""
 import csv
 import json
-import math
 import os
 import shutil
 import subprocess
@@ -14,18 +13,12 @@ import sys
 import numpy as np
 import pytest
 
-from tests.helpers import ROOT
+from tests.helpers import ROOT, crater_overrides, set_args
 
 ENV = {**os.environ, "PYTHONPATH": ROOT, "OMPI_ALLOW_RUN_AS_ROOT": "1",
        "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "NUMBA_NUM_THREADS": "1"}
-S = 250.0
-RADIUS, DEPTH = S * math.ceil((1200 + 12 * S) / S), S * math.ceil((1500 + 12 * S) / S)
 ARGS = [os.path.join(ROOT, "scenes", "dr_crater.toml"), "--quiet",
-        "--set", f"sph.spacing={S}", "--set", f"far_field.element_size={S}",
-        "--set", f"bodies.0.radius={RADIUS}", "--set", f"bodies.0.length={DEPTH}",
-        "--set", f"bodies.0.center=[0,0,{-DEPTH}]", "--set", f"bodies.0.min=[0,0,{-DEPTH}]",
-        "--set", "run.end_time=0.15"]
-
+        *set_args(crater_overrides(250.0) + ["run.end_time=0.15"])]
 
 def history(path):
     rows = list(csv.DictReader(open(path)))
