@@ -1,11 +1,14 @@
 """SPH throughput: a 3-D MAT_005 soil block of about 100k particles, whole steps.
 
 Prints particle-steps per second (particles x steps / wall seconds over whole steps:
-neighbours, velocity gradient, density, stress return, ghosts, rates, integration),
-nanoseconds per pair interaction (wall time / pairs / 2 sweeps), for 1 and 2 threads; the
-first-run compile time (fresh numba cache) and memory per particle.
+neighbours, velocity gradient, density, stress return, ghosts, rates, integration), the
+nanoseconds per listed pair and sweep (the two pair sweeps' time / pairs / 2), and the
+milliseconds per step of the sweeps, of the neighbour search (list builds and ghosts,
+amortised over the steps) and of the rest, for 1 and 2 threads; the first-run compile time
+(fresh numba cache) and memory per particle. The block falls at 1 m/s onto its symmetry
+plane, so the Verlet list is rebuilt now and then (the count is printed).
 
-    /usr/bin/python3 benchmarks/sph_throughput.py [--n-side 46] [--steps 20]
+    /usr/bin/python3 benchmarks/sph_throughput.py [--n-side 46] [--steps 100]
 """
 import argparse
 import os
@@ -41,6 +44,9 @@ def scene(n_side):
     }
 
 
+SWEEPS = ("VelocityGradient", "MomentumAndEnergy")
+
+
 def measure(n_side, steps, threads):
     import numba
     import numpy as np
@@ -49,6 +55,20 @@ def measure(n_side, steps, threads):
     sim = simulation(scene(n_side))
     for _ in range(3):
         sim.step()   # warm-up (compiled already)
+    stage_time = {}
+
+    def timed(stage):
+        call = stage.__call__
+
+        def wrapper(ctx):
+            t0 = time.perf_counter()
+            call(ctx)
+            stage_time[stage.name] = stage_time.get(stage.name, 0.0) + time.perf_counter() - t0
+        return wrapper
+
+    for stages in (sim.pre, sim.post):
+        stages[:] = [timed(st) for st in stages]
+    builds0 = sim.ctx.stats.get("neighbour_builds", 0)
     t0 = time.perf_counter()
     for _ in range(steps):
         sim.step()
@@ -58,9 +78,14 @@ def measure(n_side, steps, threads):
     pairs = ps.nbr_index.size
     state = sum(a.nbytes for a in vars(ps).values() if isinstance(a, np.ndarray))
     state += sum(a.nbytes for a in ps.extra.values())
+    sweeps = sum(stage_time.get(k, 0.0) for k in SWEEPS)
+    search = stage_time.get("NeighbourSearch", 0.0) + stage_time.get("MirrorGhosts", 0.0)
     return {"threads": threads, "particles": n, "ghosts": ps.n_ghost, "pairs": pairs,
             "steps_per_s": steps / wall, "particle_steps_per_s": n * steps / wall,
-            "ns_per_pair": wall / steps / (2 * pairs) * 1e9, "bytes_per_particle": state / n}
+            "ns_per_pair": sweeps / steps / (2 * pairs) * 1e9, "bytes_per_particle": state / n,
+            "builds": sim.ctx.stats.get("neighbour_builds", 0) - builds0,
+            "ms_sweeps": sweeps / steps * 1e3, "ms_search": search / steps * 1e3,
+            "ms_rest": (wall - sweeps - search) / steps * 1e3}
 
 
 def compile_time():
@@ -80,18 +105,22 @@ def compile_time():
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n-side", type=int, default=46, help="particles per side (46^3 = 97k)")
-    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--steps", type=int, default=100,
+                    help="whole steps timed (long enough to include neighbour-list builds)")
     args = ap.parse_args()
     t_first, t_cached = compile_time()
     rows = [measure(args.n_side, args.steps, th) for th in (1, 2)]
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"SPH throughput, 3-D MAT_005 block, {rows[0]['particles']} particles "
           f"(+{rows[0]['ghosts']} ghosts), {rows[0]['pairs'] / rows[0]['particles']:.1f} "
-          f"neighbours each, {args.steps} whole steps")
-    print(f"{'threads':>7} {'steps/s':>9} {'particle-steps/s':>17} {'ns/pair/sweep':>14}")
+          f"neighbours listed each, {args.steps} whole steps "
+          f"({rows[0]['builds']} neighbour-list builds among them)")
+    print(f"{'threads':>7} {'steps/s':>9} {'particle-steps/s':>17} {'ns/pair/sweep':>14} "
+          f"{'sweeps ms':>10} {'search ms':>10} {'rest ms':>8}")
     for r in rows:
         print(f"{r['threads']:>7} {r['steps_per_s']:>9.2f} {r['particle_steps_per_s']:>17.3e} "
-              f"{r['ns_per_pair']:>14.2f}")
+              f"{r['ns_per_pair']:>14.2f} {r['ms_sweeps']:>10.1f} {r['ms_search']:>10.1f} "
+              f"{r['ms_rest']:>8.1f}")
     print(f"2-thread speed-up: {rows[1]['particle_steps_per_s'] / rows[0]['particle_steps_per_s']:.2f}x")
     print(f"first-run compile (fresh cache, import+build+2 steps): {t_first:.1f} s; "
           f"cached: {t_cached:.1f} s")

@@ -11,6 +11,7 @@ gravity is not measured against round-off). momentum_error is the largest
 |m v| over the run (the net momentum of two colliding bodies can be zero).
 """
 import numpy as np
+from numba import njit, prange
 
 
 class RunUnstable(RuntimeError):
@@ -57,19 +58,48 @@ class Budget:
         return self.momentum_error_abs / self.momentum_scale if self.momentum_scale > 0 else 0.0
 
 
+@njit(cache=True, parallel=True)
+def first_unphysical_particle(n, v, x, rho, p):
+    """(i, what) of the first real particle with a non-finite v (what 0), x (1), rho (2) or
+    p (3), or a density <= 0 (4); (-1, -1) when all are sound. One parallel pass."""
+    chunk = (n + 63) // 64
+    found = np.full(64, -1)
+    kind = np.full(64, -1)
+    for b in prange(64):
+        for i in range(b * chunk, min((b + 1) * chunk, n)):
+            what = -1
+            for d in range(v.shape[1]):
+                if not np.isfinite(x[i, d]):
+                    what = 1
+            for d in range(v.shape[1]):
+                if not np.isfinite(v[i, d]):
+                    what = 0
+            if what < 0:
+                if not np.isfinite(rho[i]):
+                    what = 2
+                elif not np.isfinite(p[i]):
+                    what = 3
+                elif rho[i] <= 0.0:
+                    what = 4
+            if what >= 0:
+                found[b] = i
+                kind[b] = what
+                break
+    for b in range(64):
+        if found[b] >= 0:
+            return found[b], kind[b]
+    return -1, -1
+
+
 def check_finite(ps, step, time, dt, dt0):
     """Raise RunUnstable naming the first bad particle and quantity."""
     n = ps.n_real
-    for name in ("v", "x", "rho", "p"):
-        arr = getattr(ps, name)[:n]
-        bad = ~np.isfinite(arr.reshape(n, -1)).all(axis=1)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise RunUnstable(f"step {step}, t = {time:.6g} s: particle {int(ps.pid[i])} has "
-                              f"non-finite {name} ({arr[i]})")
-    bad = ps.rho[:n] <= 0
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
+    i, what = first_unphysical_particle(n, ps.v, ps.x, ps.rho, ps.p)
+    if what in (0, 1, 2, 3):
+        name = ("v", "x", "rho", "p")[what]
+        raise RunUnstable(f"step {step}, t = {time:.6g} s: particle {int(ps.pid[i])} has "
+                          f"non-finite {name} ({getattr(ps, name)[i]})")
+    if what == 4:
         raise RunUnstable(f"step {step}, t = {time:.6g} s: particle {int(ps.pid[i])} has "
                           f"density {ps.rho[i]:.3g} <= 0")
     if not np.isfinite(dt) or dt < 1e-6 * dt0:

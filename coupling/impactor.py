@@ -27,7 +27,7 @@ from numba import njit, prange
 from sph.stages import Stage
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _cone_distance(px, py, pz, dim, z_b, r_b, r_t, height):
     """(signed distance, n_r, n_s) of a point to the truncated cone; n outward in (r, s)."""
     if dim == 3:

@@ -17,7 +17,7 @@ from .kernels import kernel_derivative, kernel_support, kernel_value
 from .stages import Stage
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _tension_part(w, epsilon, rho):
     return -epsilon * w / (rho * rho) if w > 0.0 else 0.0
 

@@ -26,7 +26,12 @@ def predict_velocity(n_real, dt_half, v, dv_dt_previous, out_v_pred):
             out_v_pred[i, d] = v[i, d] + dt_half * dv_dt_previous[i, d]
 
 
-@njit(cache=True)
+#: Reductions run over this many fixed chunks, in parallel, and the chunk results are
+#: combined in order: the sums are the same for any number of threads.
+REDUCTION_CHUNKS = 64
+
+
+@njit(cache=True, parallel=True)
 def kick_drift(n_real, dt_kick, dt, dv_dt, dv_dt_external, dv_dt_mirror, mirror_power, m,
                de_dt, inout_v, inout_x, inout_e):
     """Leap-frog kick and drift of the real particles (see module docstring).
@@ -38,20 +43,36 @@ def kick_drift(n_real, dt_kick, dt, dv_dt, dv_dt_external, dv_dt_mirror, mirror_
     over this kick; a wall's work uses the mid-interval velocity (v_{n-1/2} + v_{n+1/2})/2.
     """
     dim = inout_v.shape[1]
+    chunk = (n_real + REDUCTION_CHUNKS - 1) // REDUCTION_CHUNKS
+    partial = np.zeros((REDUCTION_CHUNKS, 4))   # impulse x, y, z, work
+    for b in prange(REDUCTION_CHUNKS):
+        for i in range(b * chunk, min((b + 1) * chunk, n_real)):
+            for d in range(dim):
+                v_old = inout_v[i, d]
+                v_new = v_old + dt_kick * dv_dt[i, d]
+                f_ext = m[i] * dv_dt_external[i, d]
+                partial[b, d] += dt_kick * (f_ext + m[i] * dv_dt_mirror[i, d])
+                partial[b, 3] += dt_kick * f_ext * 0.5 * (v_old + v_new)
+                inout_v[i, d] = v_new
+                inout_x[i, d] += dt * v_new
+            inout_e[i] += dt_kick * de_dt[i]
+            partial[b, 3] += dt_kick * m[i] * mirror_power[i]
     impulse = np.zeros(3)
     work = 0.0
-    for i in range(n_real):
-        for d in range(dim):
-            v_old = inout_v[i, d]
-            v_new = v_old + dt_kick * dv_dt[i, d]
-            f_ext = m[i] * dv_dt_external[i, d]
-            impulse[d] += dt_kick * (f_ext + m[i] * dv_dt_mirror[i, d])
-            work += dt_kick * f_ext * 0.5 * (v_old + v_new)
-            inout_v[i, d] = v_new
-            inout_x[i, d] += dt * v_new
-        inout_e[i] += dt_kick * de_dt[i]
-        work += dt_kick * m[i] * mirror_power[i]
+    for b in range(REDUCTION_CHUNKS):
+        for d in range(3):
+            impulse[d] += partial[b, d]
+        work += partial[b, 3]
     return impulse, work
+
+
+@njit(cache=True, parallel=True)
+def add_body_acceleration(n_real, g, inout_dv_dt):
+    """dv/dt += g (3,) [m/s^2], a body force per unit mass (gravity), real particles."""
+    dim = inout_dv_dt.shape[1]
+    for i in prange(n_real):
+        for d in range(dim):
+            inout_dv_dt[i, d] += g[d]
 
 
 @njit(cache=True, parallel=True)
@@ -69,21 +90,24 @@ def update_smoothing_length(n_real, dim, rho, rho0, h0, hmin, hmax, out_h):
         out_h[i] = h0[i] * min(max(ratio, hmin), hmax)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def compute_cfl_time_step(n_real, h, c, v, cfl):
     """dt = C_cfl min_i h_i / (c_i + s), s the largest particle speed, paper eq. (19) [s]."""
     dim = v.shape[1]
-    smax = 0.0
-    for i in range(n_real):
-        s2 = 0.0
-        for d in range(dim):
-            s2 += v[i, d] * v[i, d]
-        smax = max(smax, s2)
-    smax = math.sqrt(smax)
-    dt = np.inf
-    for i in range(n_real):
-        dt = min(dt, cfl * h[i] / (c[i] + smax))
-    return dt
+    chunk = (n_real + REDUCTION_CHUNKS - 1) // REDUCTION_CHUNKS
+    speed2 = np.zeros(REDUCTION_CHUNKS)
+    for b in prange(REDUCTION_CHUNKS):
+        for i in range(b * chunk, min((b + 1) * chunk, n_real)):
+            s2 = 0.0
+            for d in range(dim):
+                s2 += v[i, d] * v[i, d]
+            speed2[b] = max(speed2[b], s2)
+    smax = math.sqrt(speed2.max())
+    dt_chunk = np.full(REDUCTION_CHUNKS, np.inf)
+    for b in prange(REDUCTION_CHUNKS):
+        for i in range(b * chunk, min((b + 1) * chunk, n_real)):
+            dt_chunk[b] = min(dt_chunk[b], cfl * h[i] / (c[i] + smax))
+    return dt_chunk.min()
 
 
 @njit(cache=True)
@@ -111,17 +135,19 @@ def compute_sound_speed(index, modulus, rho, out_c):
         out_c[i] = math.sqrt(modulus / rho[i])
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def max_displacement(x, x_ref, h, h_ref, support_ratio):
     """2 max |x - x_ref| + support_ratio max |h - h_ref| [m]: how far a pair can have
     closed in on the list's reach since the list was built."""
-    dim = x.shape[1]
-    dmax = 0.0
-    hmax = 0.0
-    for i in range(x.shape[0]):
-        d2 = 0.0
-        for a in range(dim):
-            d2 += (x[i, a] - x_ref[i, a]) ** 2
-        dmax = max(dmax, d2)
-        hmax = max(hmax, abs(h[i] - h_ref[i]))
-    return 2.0 * math.sqrt(dmax) + support_ratio * hmax
+    n, dim = x.shape
+    chunk = (n + REDUCTION_CHUNKS - 1) // REDUCTION_CHUNKS
+    moved2 = np.zeros(REDUCTION_CHUNKS)
+    grown = np.zeros(REDUCTION_CHUNKS)
+    for b in prange(REDUCTION_CHUNKS):
+        for i in range(b * chunk, min((b + 1) * chunk, n)):
+            d2 = 0.0
+            for a in range(dim):
+                d2 += (x[i, a] - x_ref[i, a]) ** 2
+            moved2[b] = max(moved2[b], d2)
+            grown[b] = max(grown[b], abs(h[i] - h_ref[i]))
+    return 2.0 * math.sqrt(moved2.max()) + support_ratio * grown.max()

@@ -11,6 +11,10 @@
 
 q = r / h. The kernel is chosen by an integer id (a compile-time-cheap switch; a run uses one
 kernel throughout). grad_i W_ij = dW/dr(r_ij) x_ij / r_ij.
+
+These are plain @njit functions, not inline="always": LLVM inlines them into the sweeps all
+the same (the sweeps ran no slower), while numba's own IR inlining had cost 10 s of a 42 s
+first compile (and the stress kernels' another 15 s).
 """
 import math
 
@@ -25,27 +29,31 @@ KERNEL_IDS = {"cubic_spline": CUBIC_SPLINE, "gaussian": GAUSSIAN, "wendland_c2":
 SUPPORT_RATIO = {CUBIC_SPLINE: 2.0, GAUSSIAN: 3.5, WENDLAND_C2: 2.0}
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def kernel_support(kernel):
     """kappa of eq. (4) for kernel id `kernel` (SUPPORT_RATIO, for numba)."""
     return 3.5 if kernel == GAUSSIAN else 2.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
+def _normalisation_constant(kernel, dim):
+    """C of W = C/h^dim f(q)."""
+    if kernel == CUBIC_SPLINE:
+        return 2.0 / 3.0 if dim == 1 else (10.0 / (7.0 * math.pi) if dim == 2 else 1.0 / math.pi)
+    if kernel == GAUSSIAN:
+        return 1.0 / math.sqrt(math.pi) if dim == 1 else (1.0 / math.pi if dim == 2 else 1.0 / (math.pi * math.sqrt(math.pi)))
+    return 5.0 / 8.0 if dim == 1 else (7.0 / (4.0 * math.pi) if dim == 2 else 21.0 / (16.0 * math.pi))
+
+
+@njit(cache=True)
 def _normalisation(kernel, dim, h):
     # products, not h ** dim: a pow call per pair cost a third of a sweep
     hinv = 1.0 / h
     hd = hinv if dim == 1 else (hinv * hinv if dim == 2 else hinv * hinv * hinv)
-    if kernel == CUBIC_SPLINE:
-        c = 2.0 / 3.0 if dim == 1 else (10.0 / (7.0 * math.pi) if dim == 2 else 1.0 / math.pi)
-    elif kernel == GAUSSIAN:
-        c = 1.0 / math.sqrt(math.pi) if dim == 1 else (1.0 / math.pi if dim == 2 else 1.0 / (math.pi * math.sqrt(math.pi)))
-    else:
-        c = 5.0 / 8.0 if dim == 1 else (7.0 / (4.0 * math.pi) if dim == 2 else 21.0 / (16.0 * math.pi))
-    return c * hd
+    return _normalisation_constant(kernel, dim) * hd
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def kernel_value(kernel, dim, r, h):
     """W(r, h) [1/m^dim] for kernel id `kernel` in `dim` dimensions; r, h [m]."""
     q = r / h
@@ -69,7 +77,7 @@ def kernel_value(kernel, dim, r, h):
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def kernel_derivative(kernel, dim, r, h):
     """dW/dr (r, h) [1/m^(dim+1)] for kernel id `kernel`; r, h [m]."""
     q = r / h
@@ -88,8 +96,43 @@ def kernel_derivative(kernel, dim, r, h):
     if q < 2.0:
         t = 1.0 - 0.5 * q
         if dim == 1:
-            # d/dq [t^3 (1.5q+1)] = -1.5 t^2 (1.5 q + 1) + 1.5 t^3 = -3.75 q t^2 ... simplified:
+            # d/dq [t^3 (1.5q+1)] = -1.5 t^2 (1.5 q + 1) + 1.5 t^3 (= -3 q t^2)
             return c * (-1.5 * t * t * (1.5 * q + 1.0) + 1.5 * t * t * t)
         # d/dq [t^4 (2q+1)] = -2 t^3 (2q+1) + 2 t^4 = -5 q t^3
         return c * (-5.0 * q * t * t * t)
     return 0.0
+
+
+@njit(cache=True)
+def kernel_gradient_factor(kernel, dim, r2, h_inv):
+    """F = (dW/dr) / r [1/m^(dim+2)] from r^2 [m^2] and 1/h [1/m], so that
+    grad_i W_ij = F x_ij; 0 beyond the support.
+
+    The form the pair sweeps use: one square root and, for the cubic spline's outer shell
+    only, one division (dW/dr / r is a polynomial in q for the Wendland kernel and the
+    cubic spline's core, an exponential times a constant for the Gaussian). Inside the
+    support it equals kernel_derivative(kernel, dim, r, h) / r to round-off.
+    """
+    q2 = r2 * h_inv * h_inv
+    hd = h_inv if dim == 1 else (h_inv * h_inv if dim == 2 else h_inv * h_inv * h_inv)
+    c = _normalisation_constant(kernel, dim) * hd * h_inv * h_inv
+    if kernel == CUBIC_SPLINE:
+        if q2 >= 4.0:
+            return 0.0
+        q = math.sqrt(q2)
+        if q < 1.0:
+            return c * (-3.0 + 2.25 * q)
+        t = 2.0 - q
+        return -0.75 * c * t * t / q
+    if kernel == GAUSSIAN:
+        if q2 >= 12.25:
+            return 0.0
+        return -2.0 * c * math.exp(-q2)
+    if q2 >= 4.0:
+        return 0.0
+    q = math.sqrt(q2)
+    t = 1.0 - 0.5 * q
+    if dim == 1:
+        # dW/dq = -1.5 t^2 (1.5 q + 1) + 1.5 t^3 = -3 q t^2
+        return -3.0 * c * t * t
+    return -5.0 * c * t * t * t

@@ -1,13 +1,18 @@
 """Neighbour search: a cell-linked list in numba, O(N), rebuilt every step.
 
-Cells have the side of the largest support radius, so the neighbours of a particle lie in its
-own cell and the 3^d around it. The result is a CSR list (`nbr_start`, `nbr_index`) of the
+Cells have half the side of the largest support radius, so the neighbours of a particle lie
+in the 5^d cells around its own (SPAN = 2 cells either way). The result is a CSR list (`nbr_start`, `nbr_index`) of the
 pairs within the pair support radius kappa * (h_i + h_j) / 2, i != j, for the first
 `n_rows` particles (the real ones); the columns may be any of the `n` points (real and ghost).
 Neighbours of a row come out in cell order, which keeps memory access local.
 """
 import numpy as np
 from numba import njit, prange
+
+#: Cells have the side reach / SPAN and a search visits SPAN cells either way: with 2, the
+#: candidates fill (5/2)^3 reach^3 instead of 3^3 reach^3, 42% fewer distance checks in 3-D
+#: (a 97k-particle block: 140 -> 75 ms per build on 2 threads; SPAN = 3 measured the same)
+SPAN = 2
 
 
 @njit(cache=True)
@@ -61,25 +66,27 @@ def build_cell_list(x, cell_size):
 
 @njit(cache=True)
 def _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start, cell_points,
-                 out_index, offset, write):
+                 x_sorted, h_sorted, out_index, offset, write):
     """Count (write=False) or write from out_index[offset] on (write=True) the neighbours
-    of i; returns the count. Scalars only: a small array allocated per particle cost more
-    than the search (measured 4 us against 1 us per particle in 3-D)."""
+    of i; returns the count. The candidates are read from x_sorted, h_sorted (the points in
+    cell order), so that a row of cells is one contiguous run of memory. Scalars only: a
+    small array allocated per particle cost more than the search (measured 4 us against
+    1 us per particle in 3-D)."""
     dim = x.shape[1]
     xi0 = x[i, 0]
     xi1 = x[i, 1] if dim > 1 else 0.0
     xi2 = x[i, 2] if dim > 2 else 0.0
     k0 = min(max(int((xi0 - origin[0]) / cell_size), 0), ncell[0] - 1)
-    lo0, hi0 = max(k0 - 1, 0), min(k0 + 1, ncell[0] - 1)
+    lo0, hi0 = max(k0 - SPAN, 0), min(k0 + SPAN, ncell[0] - 1)
     lo1 = hi1 = lo2 = hi2 = 0
     n1 = 1
     if dim > 1:
         n1 = ncell[1]
         k1 = min(max(int((xi1 - origin[1]) / cell_size), 0), ncell[1] - 1)
-        lo1, hi1 = max(k1 - 1, 0), min(k1 + 1, ncell[1] - 1)
+        lo1, hi1 = max(k1 - SPAN, 0), min(k1 + SPAN, ncell[1] - 1)
     if dim > 2:
         k2 = min(max(int((xi2 - origin[2]) / cell_size), 0), ncell[2] - 1)
-        lo2, hi2 = max(k2 - 1, 0), min(k2 + 1, ncell[2] - 1)
+        lo2, hi2 = max(k2 - SPAN, 0), min(k2 + SPAN, ncell[2] - 1)
     half_reach = 0.5 * support_ratio
     hi_ = h[i]
     count = 0
@@ -88,20 +95,21 @@ def _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start, c
             row = (c2 * n1 + c1) * ncell[0]
             # the cells c0 = lo0..hi0 of one row are contiguous in cell_points
             for k in range(cell_start[row + lo0], cell_start[row + hi0 + 1]):
-                j = cell_points[k]
-                d = xi0 - x[j, 0]
+                d = xi0 - x_sorted[k, 0]
                 r2 = d * d
                 if dim > 1:
-                    d = xi1 - x[j, 1]
+                    d = xi1 - x_sorted[k, 1]
                     r2 += d * d
                 if dim > 2:
-                    d = xi2 - x[j, 2]
+                    d = xi2 - x_sorted[k, 2]
                     r2 += d * d
-                reach = half_reach * (hi_ + h[j])
-                if r2 < reach * reach and j != i:
-                    if write:
-                        out_index[offset + count] = j
-                    count += 1
+                reach = half_reach * (hi_ + h_sorted[k])
+                if r2 < reach * reach:
+                    j = cell_points[k]
+                    if j != i:
+                        if write:
+                            out_index[offset + count] = j
+                        count += 1
     return count
 
 
@@ -112,23 +120,32 @@ def build_neighbour_list(x, h, n_rows, support_ratio):
     h (n,) smoothing lengths [m]; a pair (i, j) is listed when |x_i - x_j| <
     support_ratio (h_i + h_j)/2. Returns (nbr_start (n_rows+1,), nbr_index (pairs,)).
     """
+    n, dim = x.shape
     hmax = 0.0
     for i in range(h.shape[0]):
         hmax = max(hmax, h[i])
-    cell_size = support_ratio * hmax
+    cell_size = support_ratio * hmax / SPAN
     origin, ncell, cell_start, cell_points = build_cell_list(x, cell_size)
+    x_sorted = np.empty((n, dim))
+    h_sorted = np.empty(n)
+    for k in prange(n):
+        j = cell_points[k]
+        h_sorted[k] = h[j]
+        for d in range(dim):
+            x_sorted[k, d] = x[j, d]
     counts = np.zeros(n_rows + 1, dtype=np.int64)
     dummy = np.empty(0, dtype=np.int32)
     for i in prange(n_rows):
         counts[i + 1] = _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell,
-                                     cell_start, cell_points, dummy, 0, False)
+                                     cell_start, cell_points, x_sorted, h_sorted, dummy, 0,
+                                     False)
     for i in range(n_rows):
         counts[i + 1] += counts[i]
     # int32 columns: half the memory of the list, which is most of the memory per particle
     nbr_index = np.empty(counts[n_rows], dtype=np.int32)
     for i in prange(n_rows):
         _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start,
-                     cell_points, nbr_index, counts[i], True)
+                     cell_points, x_sorted, h_sorted, nbr_index, counts[i], True)
     return counts, nbr_index
 
 

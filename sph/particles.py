@@ -69,10 +69,13 @@ class Particles:
         return self.n_real + self.n_ghost
 
     def ensure_capacity(self, n_total):
-        """Grow the ghost-carrying arrays to hold n_total points (amortised doubling)."""
+        """Grow the ghost-carrying arrays to hold n_total points; the ghost part grows by
+        at least half (amortised), the real part not at all (a 1.5x growth of the whole
+        capacity had left 2.4 ghost slots per ghost in a 97k-particle block)."""
         if n_total <= self.capacity:
             return
-        new_cap = max(n_total, int(1.5 * self.capacity) + 16)
+        ghost_room = self.capacity - self.n_real
+        new_cap = max(n_total, self.n_real + int(1.5 * ghost_room) + 16)
         for name in self._with_ghosts:
             old = getattr(self, name)
             grown = np.zeros((new_cap,) + old.shape[1:], dtype=old.dtype)
@@ -86,3 +89,12 @@ class Particles:
         if name not in self.extra:
             self.extra[name] = np.full((self.n_real,) + tuple(tail_shape), fill, dtype=dtype)
         return self.extra[name]
+
+    def scratch(self, name, tail_shape=()):
+        """A work array `name` with a row for every slot (real and ghost, up to capacity),
+        kept between steps and regrown with the capacity; its contents are the caller's."""
+        arr = self.extra.get(name)
+        if arr is None or arr.shape[0] < self.capacity:
+            arr = np.empty((self.capacity,) + tuple(tail_shape))
+            self.extra[name] = arr
+        return arr

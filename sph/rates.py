@@ -8,7 +8,8 @@ Two gather sweeps over one CSR neighbour list (see sph/neighbours.py):
       dv_i/dt = sum_j m_j (sigma_i/rho_i^2 + sigma_j/rho_j^2 - Pi_ij I) . grad_i W_ij
       de_i/dt = -1/2 sum_j m_j (sigma_i/rho_i^2 + sigma_j/rho_j^2 - Pi_ij I) : (v_ij (x) grad_i W_ij)
 
-  (the paper writes eq. (10) with a compression-positive sign). Pi_ij is eq. (12)-(17):
+  (the paper writes eq. (10) with a compression-positive sign). The per-particle factor
+  w sigma / rho^2 comes from `compute_stress_over_density_squared`. Pi_ij is eq. (12)-(17):
   Pi_ij = (-alpha c_ij mu_ij + beta mu_ij^2) / rho_ij when v_ij . x_ij < 0, else 0;
   mu_ij = h_ij v_ij . x_ij / (x_ij^2 + eps0 h_ij^2). Each pair term is antisymmetric in
   (i, j), so the sum of m_i dv_i/dt over all particles is zero to round-off (momentum) and
@@ -17,7 +18,7 @@ Two gather sweeps over one CSR neighbour list (see sph/neighbours.py):
 - `compute_velocity_gradient_and_density_rate`: at x_{n+1} with v_{n+1/2}
       L_i = sum_j V_j (v_j - v_i) (x) grad_i W_ij          (velocity gradient, 1/s)
       drho_i/dt = rho_i sum_j V_j (v_i - v_j) . grad_i W_ij  (continuity, eq. 9)
-  with V_j = m_j / rho_j. The kernel-gradient correction has its own sweep for the
+  with V_j = m_j / rho_j (`compute_particle_volume`). The kernel-gradient correction has its own sweep for the
   shape matrix B_i = sum_j V_j (x_j - x_i) (x) grad_i W_ij.
 
 Rows are the real particles 0..n_real-1; columns may be ghosts. Pairs use h_ij = (h_i+h_j)/2.
@@ -27,19 +28,52 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import kernel_derivative, kernel_support, kernel_value
+from .kernels import kernel_derivative, kernel_gradient_factor, kernel_support, kernel_value
 
 
 @njit(cache=True, parallel=True)
-def compute_momentum_and_energy_rates(kernel, x, v, m, rho, p, s, h, c, w, nbr_start,
-                                      nbr_index, n_real, alpha, beta, eps0,
+def compute_particle_volume(n, m, rho, out_volume):
+    """V = m / rho [m^3] for the first n points (real and ghost); out_volume overwritten."""
+    for i in prange(n):
+        out_volume[i] = m[i] / rho[i]
+
+
+@njit(cache=True, parallel=True)
+def compute_stress_over_density_squared(n, p, s, rho, w, out):
+    """w sigma / rho^2 [Pa m^6/kg^2] with sigma = -p I + s, in the order xx, yy, zz, xy, xz, yz, for the first n points; out (n, 6) overwritten.
+    The per-particle factor of eq. (18), computed once per particle instead of per pair."""
+    for i in prange(n):
+        f = w[i] / (rho[i] * rho[i])
+        out[i, 0] = (s[i, 0, 0] - p[i]) * f
+        out[i, 1] = (s[i, 1, 1] - p[i]) * f
+        out[i, 2] = (s[i, 2, 2] - p[i]) * f
+        out[i, 3] = s[i, 0, 1] * f
+        out[i, 4] = s[i, 0, 2] * f
+        out[i, 5] = s[i, 1, 2] * f
+
+
+#: The sweeps run over chunks of rows in parallel; at least 2, so that 1 and 2 threads give
+#: the same sums (see sweep_chunks).
+MIN_SWEEP_CHUNKS = 2
+
+
+def sweep_chunks(threads):
+    """Number of row chunks of the pair sweeps on `threads` threads: max(2, threads)."""
+    return max(MIN_SWEEP_CHUNKS, int(threads))
+
+
+@njit(cache=True, parallel=True)
+def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h, c, w, nbr_start,
+                                      nbr_index, n_real, alpha, beta, eps0, chunk_buffer,
                                       out_dv_dt, out_dv_dt_mirror, out_mirror_power, out_de_dt):
     """Momentum (18) and energy (11) rates; see the module docstring.
 
-    x, v (n, dim) [m, m/s]; m, rho, p, h, c (n,) [kg, kg/m^3, Pa, m, m/s]; s (n, 3, 3) [Pa];
+    x, v (n, dim) [m, m/s]; m, rho, h, c (n,) [kg, kg/m^3, m, m/s];
+    stress_over_rho2 (n, 6) w sigma / rho^2 from compute_stress_over_density_squared;
     w (n,) [-] the share of each particle's stress (1; 1 - alpha in a transition band: the
     pair term uses w_i sigma_i and w_j sigma_j, the viscosity (w_i + w_j)/2 Pi_ij);
-    alpha, beta, eps0: artificial viscosity parameters [-].
+    alpha, beta, eps0: artificial viscosity parameters [-]; chunk_buffer
+    (chunks - 1, n_real, >= 4) work space (see below).
     out_dv_dt (n_real, dim) [m/s^2] overwritten: all pair forces; out_dv_dt_mirror
     (n_real, dim) overwritten: the part of out_dv_dt due to ghost neighbours (j >= n_real),
     i.e. the boundary's reaction; out_mirror_power (n_real,) [W/kg] overwritten: the energy
@@ -47,154 +81,249 @@ def compute_momentum_and_energy_rates(kernel, x, v, m, rho, p, s, h, c, w, nbr_s
     half of each pair's work, -1/2 f_ig . v_ig, is in de_dt); it vanishes in sum for
     symmetry planes (the mirrored system conserves energy and is twice the real one);
     out_de_dt (n_real,) [J/kg/s] overwritten.
+
+    Each pair of real particles is evaluated once, in the row of its lower index, and
+    applied to both: f = (sigma_i/rho_i^2 + sigma_j/rho_j^2 - Pi I) . grad_i W_ij is
+    symmetric in the stress and antisymmetric in grad W, so dv_i += m_j f, dv_j -= m_i f,
+    and de_i, de_j both take -1/2 m f . v_ij (momentum is conserved pair by pair). The rows
+    are split into chunk_buffer.shape[0] + 1 contiguous chunks run in parallel; chunk 0
+    writes into the outputs, chunk b > 0 into chunk_buffer[b - 1] (dv, de), summed at the
+    end. A pair with a ghost belongs to its real row alone.
+
+    Pi_ij is evaluated without a branch, with mu_ij taken from min(v_ij . x_ij, 0): an
+    unpredictable branch per pair cost more than the division it saved.
     """
     dim = x.shape[1]
-    kappa = kernel_support(kernel)
-    for i in prange(n_real):
-        # scalars, not small arrays: an allocation per pair costs more than the pair
-        a0 = a1 = a2 = 0.0
-        b0 = b1 = b2 = 0.0
-        dei = 0.0
-        power = 0.0
-        wi = w[i]
-        ri2 = wi / (rho[i] * rho[i])
-        si00 = s[i, 0, 0] * ri2 - p[i] * ri2
-        si11 = s[i, 1, 1] * ri2 - p[i] * ri2
-        si22 = s[i, 2, 2] * ri2 - p[i] * ri2
-        si01 = s[i, 0, 1] * ri2
-        si02 = s[i, 0, 2] * ri2
-        si12 = s[i, 1, 2] * ri2
-        ci = c[i]
-        rhoi = rho[i]
-        hi = h[i]
-        for k in range(nbr_start[i], nbr_start[i + 1]):
-            j = nbr_index[k]
-            x0 = x[i, 0] - x[j, 0]
-            v0 = v[i, 0] - v[j, 0]
-            x1 = x2 = v1 = v2 = 0.0
-            if dim > 1:
-                x1 = x[i, 1] - x[j, 1]
-                v1 = v[i, 1] - v[j, 1]
-            if dim > 2:
-                x2 = x[i, 2] - x[j, 2]
-                v2 = v[i, 2] - v[j, 2]
-            r2 = x0 * x0 + x1 * x1 + x2 * x2
-            hij = 0.5 * (hi + h[j])
-            if r2 >= (kappa * hij) ** 2 or r2 == 0.0:
-                continue   # beyond the support (a Verlet skin lists such pairs) or coincident
-            vx = v0 * x0 + v1 * x1 + v2 * x2
-            r = math.sqrt(r2)
-            fac = m[j] * kernel_derivative(kernel, dim, r, hij) / r
-            rj2 = w[j] / (rho[j] * rho[j])
-            pi_ij = 0.0
-            if vx < 0.0:
-                mu = hij * vx / (r2 + eps0 * hij * hij)
-                pi_ij = (0.5 * (wi + w[j]) * (-alpha * 0.5 * (ci + c[j]) * mu + beta * mu * mu)
-                         / (0.5 * (rhoi + rho[j])))
-            iso = -p[j] * rj2 - pi_ij
-            g0 = x0 * fac
-            g1 = x1 * fac
-            g2 = x2 * fac
-            # t = (sigma_i/rho_i^2 + sigma_j/rho_j^2 - Pi I) . m_j grad W (g2 = 0 in 2-D)
-            t00 = si00 + s[j, 0, 0] * rj2 + iso
-            t11 = si11 + s[j, 1, 1] * rj2 + iso
-            t22 = si22 + s[j, 2, 2] * rj2 + iso
-            t01 = si01 + s[j, 0, 1] * rj2
-            t02 = si02 + s[j, 0, 2] * rj2
-            t12 = si12 + s[j, 1, 2] * rj2
-            f0 = t00 * g0 + t01 * g1 + t02 * g2
-            f1 = t01 * g0 + t11 * g1 + t12 * g2
-            f2 = t02 * g0 + t12 * g1 + t22 * g2
-            if dim < 3:
-                f2 = 0.0
-            if dim < 2:
-                f1 = 0.0
-            a0 += f0
-            a1 += f1
-            a2 += f2
-            dei -= 0.5 * (f0 * v0 + f1 * v1 + f2 * v2)
-            if j >= n_real:
-                b0 += f0
-                b1 += f1
-                b2 += f2
-                work = f0 * (v[i, 0] + v[j, 0])
+    sr = stress_over_rho2
+    n_chunks = chunk_buffer.shape[0] + 1
+    rows = (n_real + n_chunks - 1) // n_chunks
+    out_dv_dt[:n_real] = 0.0
+    out_de_dt[:n_real] = 0.0
+    chunk_buffer[:, :, :4] = 0.0
+    for chunk in prange(n_chunks):
+        for i in range(chunk * rows, min((chunk + 1) * rows, n_real)):
+            # scalars, not small arrays: an allocation per pair costs more than the pair
+            a0 = a1 = a2 = 0.0
+            b0 = b1 = b2 = 0.0
+            dei = 0.0
+            power = 0.0
+            wi = w[i]
+            mi = m[i]
+            si00 = sr[i, 0]
+            si11 = sr[i, 1]
+            si22 = sr[i, 2]
+            si01 = sr[i, 3]
+            si02 = sr[i, 4]
+            si12 = sr[i, 5]
+            ci = c[i]
+            rhoi = rho[i]
+            hi = h[i]
+            hi_inv = 1.0 / hi
+            for k in range(nbr_start[i], nbr_start[i + 1]):
+                # unsigned: numba wraps negative indices, at a cost per array access
+                j = np.uint32(nbr_index[k])
+                if j < i:
+                    continue   # done in row j
+                x0 = x[i, 0] - x[j, 0]
+                x1 = x2 = 0.0
                 if dim > 1:
-                    work += f1 * (v[i, 1] + v[j, 1])
+                    x1 = x[i, 1] - x[j, 1]
                 if dim > 2:
-                    work += f2 * (v[i, 2] + v[j, 2])
-                power += 0.5 * work
-        out_dv_dt[i, 0] = a0
-        out_dv_dt_mirror[i, 0] = b0
-        if dim > 1:
-            out_dv_dt[i, 1] = a1
-            out_dv_dt_mirror[i, 1] = b1
-        if dim > 2:
-            out_dv_dt[i, 2] = a2
-            out_dv_dt_mirror[i, 2] = b2
-        out_mirror_power[i] = power
-        out_de_dt[i] = dei
+                    x2 = x[i, 2] - x[j, 2]
+                r2 = x0 * x0 + x1 * x1 + x2 * x2
+                hj = h[j]
+                hij = 0.5 * (hi + hj)
+                # 1 / h_ij: no division when the pair has one smoothing length
+                h_inv = hi_inv if hj == hi else 1.0 / hij
+                fac = kernel_gradient_factor(kernel, dim, r2, h_inv)
+                if fac == 0.0:
+                    continue   # beyond the support (a Verlet skin lists such pairs)
+                v0 = v[i, 0] - v[j, 0]
+                v1 = v2 = 0.0
+                if dim > 1:
+                    v1 = v[i, 1] - v[j, 1]
+                if dim > 2:
+                    v2 = v[i, 2] - v[j, 2]
+                # eq. (12)-(17) with mu = h_ij vxn / d, d = r^2 + eps0 h_ij^2, vxn = min(v.x, 0):
+                # Pi = (w_i+w_j)/2 (-alpha c_ij mu + beta mu^2) / rho_ij, one division
+                vxn = min(v0 * x0 + v1 * x1 + v2 * x2, 0.0)
+                d = r2 + eps0 * hij * hij
+                pi_ij = ((wi + w[j]) * hij * vxn * (-alpha * 0.5 * (ci + c[j]) * d + beta * hij * vxn)
+                         / (d * d * (rhoi + rho[j])))
+                g0 = x0 * fac
+                g1 = x1 * fac
+                g2 = x2 * fac
+                # f = (sigma_i/rho_i^2 + sigma_j/rho_j^2 - Pi I) . grad W (g2 = 0 in 2-D)
+                t00 = si00 + sr[j, 0] - pi_ij
+                t11 = si11 + sr[j, 1] - pi_ij
+                t22 = si22 + sr[j, 2] - pi_ij
+                t01 = si01 + sr[j, 3]
+                t02 = si02 + sr[j, 4]
+                t12 = si12 + sr[j, 5]
+                f0 = t00 * g0 + t01 * g1 + t02 * g2
+                f1 = t01 * g0 + t11 * g1 + t12 * g2
+                f2 = t02 * g0 + t12 * g1 + t22 * g2
+                if dim < 3:
+                    f2 = 0.0
+                if dim < 2:
+                    f1 = 0.0
+                fv = -0.5 * (f0 * v0 + f1 * v1 + f2 * v2)
+                mj = m[j]
+                a0 += mj * f0
+                a1 += mj * f1
+                a2 += mj * f2
+                dei += mj * fv
+                if j >= n_real:
+                    b0 += mj * f0
+                    b1 += mj * f1
+                    b2 += mj * f2
+                    work = f0 * (v[i, 0] + v[j, 0])
+                    if dim > 1:
+                        work += f1 * (v[i, 1] + v[j, 1])
+                    if dim > 2:
+                        work += f2 * (v[i, 2] + v[j, 2])
+                    power += 0.5 * mj * work
+                elif chunk == 0:
+                    out_dv_dt[j, 0] -= mi * f0
+                    if dim > 1:
+                        out_dv_dt[j, 1] -= mi * f1
+                    if dim > 2:
+                        out_dv_dt[j, 2] -= mi * f2
+                    out_de_dt[j] += mi * fv
+                else:
+                    buf = chunk_buffer[chunk - 1]
+                    buf[j, 0] -= mi * f0
+                    buf[j, 1] -= mi * f1
+                    buf[j, 2] -= mi * f2
+                    buf[j, 3] += mi * fv
+            if chunk == 0:
+                out_dv_dt[i, 0] += a0
+                if dim > 1:
+                    out_dv_dt[i, 1] += a1
+                if dim > 2:
+                    out_dv_dt[i, 2] += a2
+                out_de_dt[i] += dei
+            else:
+                buf = chunk_buffer[chunk - 1]
+                buf[i, 0] += a0
+                buf[i, 1] += a1
+                buf[i, 2] += a2
+                buf[i, 3] += dei
+            out_dv_dt_mirror[i, 0] = b0
+            if dim > 1:
+                out_dv_dt_mirror[i, 1] = b1
+            if dim > 2:
+                out_dv_dt_mirror[i, 2] = b2
+            out_mirror_power[i] = power
+    for i in prange(n_real):
+        for chunk in range(n_chunks - 1):
+            for a in range(dim):
+                out_dv_dt[i, a] += chunk_buffer[chunk, i, a]
+            out_de_dt[i] += chunk_buffer[chunk, i, 3]
 
 
 @njit(cache=True, parallel=True)
-def compute_velocity_gradient_and_density_rate(kernel, x, v, m, rho, h, nbr_start, nbr_index,
-                                               n_real, out_velocity_gradient, out_drho_dt):
+def compute_velocity_gradient_and_density_rate(kernel, x, v, volume, rho, h, nbr_start, nbr_index,
+                                               n_real, chunk_buffer, out_velocity_gradient,
+                                               out_drho_dt):
     """Velocity gradient L and continuity rate, eq. (9).
 
-    Inputs as in compute_momentum_and_energy_rates. out_velocity_gradient (n_real, 3, 3)
-    [1/s] and out_drho_dt (n_real,) [kg/m^3/s] overwritten. In 2-D the third row and
-    column of L are zero.
+    x, v, rho, h as in compute_momentum_and_energy_rates; volume (n,) [m^3] V = m / rho
+    from compute_particle_volume; chunk_buffer (chunks - 1, n_real, 9) work space.
+    out_velocity_gradient (n_real, 3, 3) [1/s] and out_drho_dt (n_real,) [kg/m^3/s]
+    overwritten. In 2-D the third row and column of L are zero.
+
+    Pairs of real particles are evaluated once, as in compute_momentum_and_energy_rates:
+    with T = (v_j - v_i) (x) grad_i W_ij, L_i += V_j T and L_j += V_i T.
     """
     dim = x.shape[1]
-    kappa = kernel_support(kernel)
+    n_chunks = chunk_buffer.shape[0] + 1
+    rows = (n_real + n_chunks - 1) // n_chunks
+    out9 = out_velocity_gradient.reshape(out_velocity_gradient.shape[0], 9)
+    out9[:n_real] = 0.0
+    chunk_buffer[:] = 0.0
+    for chunk in prange(n_chunks):
+        acc = out9 if chunk == 0 else chunk_buffer[chunk - 1]
+        for i in range(chunk * rows, min((chunk + 1) * rows, n_real)):
+            # scalar accumulators (a (3,3) array per particle cost 40% of this sweep)
+            l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
+            xi0 = x[i, 0]
+            vi0 = v[i, 0]
+            xi1 = x[i, 1] if dim > 1 else 0.0
+            vi1 = v[i, 1] if dim > 1 else 0.0
+            xi2 = x[i, 2] if dim > 2 else 0.0
+            vi2 = v[i, 2] if dim > 2 else 0.0
+            hi = h[i]
+            hi_inv = 1.0 / hi
+            vol_i = volume[i]
+            for k in range(nbr_start[i], nbr_start[i + 1]):
+                j = np.uint32(nbr_index[k])
+                if j < i:
+                    continue   # done in row j
+                d0 = xi0 - x[j, 0]
+                d1 = d2 = 0.0
+                if dim > 1:
+                    d1 = xi1 - x[j, 1]
+                if dim > 2:
+                    d2 = xi2 - x[j, 2]
+                r2 = d0 * d0 + d1 * d1 + d2 * d2
+                hj = h[j]
+                h_inv = hi_inv if hj == hi else 2.0 / (hi + hj)
+                fac = kernel_gradient_factor(kernel, dim, r2, h_inv)
+                if fac == 0.0:
+                    continue   # (a coincident pair adds nothing: x_ij = 0, fac finite)
+                u0 = v[j, 0] - vi0
+                u1 = u2 = 0.0
+                if dim > 1:
+                    u1 = v[j, 1] - vi1
+                if dim > 2:
+                    u2 = v[j, 2] - vi2
+                g0 = d0 * fac
+                g1 = d1 * fac
+                g2 = d2 * fac
+                t00 = u0 * g0
+                t01 = u0 * g1
+                t02 = u0 * g2
+                t10 = u1 * g0
+                t11 = u1 * g1
+                t12 = u1 * g2
+                t20 = u2 * g0
+                t21 = u2 * g1
+                t22 = u2 * g2
+                vj = volume[j]
+                l00 += vj * t00
+                l01 += vj * t01
+                l02 += vj * t02
+                l10 += vj * t10
+                l11 += vj * t11
+                l12 += vj * t12
+                l20 += vj * t20
+                l21 += vj * t21
+                l22 += vj * t22
+                if j < n_real:
+                    acc[j, 0] += vol_i * t00
+                    acc[j, 1] += vol_i * t01
+                    acc[j, 2] += vol_i * t02
+                    acc[j, 3] += vol_i * t10
+                    acc[j, 4] += vol_i * t11
+                    acc[j, 5] += vol_i * t12
+                    acc[j, 6] += vol_i * t20
+                    acc[j, 7] += vol_i * t21
+                    acc[j, 8] += vol_i * t22
+            acc[i, 0] += l00
+            acc[i, 1] += l01
+            acc[i, 2] += l02
+            acc[i, 3] += l10
+            acc[i, 4] += l11
+            acc[i, 5] += l12
+            acc[i, 6] += l20
+            acc[i, 7] += l21
+            acc[i, 8] += l22
     for i in prange(n_real):
-        # scalar accumulators (a (3,3) array per particle cost 40% of this sweep)
-        l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
-        xi0 = x[i, 0]
-        vi0 = v[i, 0]
-        xi1 = x[i, 1] if dim > 1 else 0.0
-        vi1 = v[i, 1] if dim > 1 else 0.0
-        xi2 = x[i, 2] if dim > 2 else 0.0
-        vi2 = v[i, 2] if dim > 2 else 0.0
-        hi = h[i]
-        for k in range(nbr_start[i], nbr_start[i + 1]):
-            j = nbr_index[k]
-            d0 = xi0 - x[j, 0]
-            u0 = v[j, 0] - vi0
-            d1 = d2 = u1 = u2 = 0.0
-            if dim > 1:
-                d1 = xi1 - x[j, 1]
-                u1 = v[j, 1] - vi1
-            if dim > 2:
-                d2 = xi2 - x[j, 2]
-                u2 = v[j, 2] - vi2
-            r2 = d0 * d0 + d1 * d1 + d2 * d2
-            hij = 0.5 * (hi + h[j])
-            if r2 >= (kappa * hij) ** 2 or r2 == 0.0:
-                continue
-            r = math.sqrt(r2)
-            fac = m[j] / rho[j] * kernel_derivative(kernel, dim, r, hij) / r
-            g0 = d0 * fac
-            g1 = d1 * fac
-            g2 = d2 * fac
-            l00 += u0 * g0
-            l01 += u0 * g1
-            l02 += u0 * g2
-            l10 += u1 * g0
-            l11 += u1 * g1
-            l12 += u1 * g2
-            l20 += u2 * g0
-            l21 += u2 * g1
-            l22 += u2 * g2
-        out_velocity_gradient[i, 0, 0] = l00
-        out_velocity_gradient[i, 0, 1] = l01
-        out_velocity_gradient[i, 0, 2] = l02
-        out_velocity_gradient[i, 1, 0] = l10
-        out_velocity_gradient[i, 1, 1] = l11
-        out_velocity_gradient[i, 1, 2] = l12
-        out_velocity_gradient[i, 2, 0] = l20
-        out_velocity_gradient[i, 2, 1] = l21
-        out_velocity_gradient[i, 2, 2] = l22
-        out_drho_dt[i] = -rho[i] * (l00 + l11 + l22)
+        for chunk in range(n_chunks - 1):
+            for a in range(9):
+                out9[i, a] += chunk_buffer[chunk, i, a]
+        out_drho_dt[i] = -rho[i] * (out9[i, 0] + out9[i, 4] + out9[i, 8])
 
 
 @njit(cache=True, parallel=True)

@@ -49,7 +49,7 @@ from numba import njit, prange
 from .stress import jaumann_trial_deviator
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _loading_curve_pressure(eps, curve_volumetric_strain, curve_pressure):
     """P(eps) [Pa]: piecewise-linear in the table, linear extrapolation with the end segments."""
     last = curve_volumetric_strain.shape[0] - 1

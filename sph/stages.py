@@ -10,6 +10,7 @@ See sph/integrate.py for the time-centering of each phase.
 """
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from . import boundaries, integrate, kernels, neighbours, rates, stress
@@ -162,6 +163,16 @@ class NeighbourSearch(Stage):
 
 
 # ---------------------------------------------------------------- state
+def sweep_buffer(ps):
+    """The pair sweeps' work space (chunks - 1, n_real, 9), shared by both sweeps (see
+    sph/rates.py); the number of chunks follows numba's thread count, at least 2."""
+    chunks = rates.sweep_chunks(numba.get_num_threads())
+    buf = ps.extra.get("sweep_chunks")
+    if buf is None or buf.shape[0] != chunks - 1:
+        buf = ps.extra["sweep_chunks"] = np.zeros((chunks - 1, ps.n_real, 9))
+    return buf
+
+
 @dataclass
 class VelocityGradient(Stage):
     """Velocity gradient and continuity rate, eq. (9)."""
@@ -173,9 +184,13 @@ class VelocityGradient(Stage):
     def __call__(self, ctx):
         ps = ctx.particles
         n = ps.n_total
+        # V = m / rho shares its work array with MomentumAndEnergy's w sigma / rho^2: each
+        # is computed right before its own sweep
+        volume = ps.scratch("sweep_factors", (6,)).reshape(-1)[: ps.capacity]
+        rates.compute_particle_volume(n, ps.m, ps.rho, volume)
         rates.compute_velocity_gradient_and_density_rate(
-            self.kernel, ps.x[:n], ps.v[:n], ps.m[:n], ps.rho[:n], ps.h[:n], ps.nbr_start,
-            ps.nbr_index, ps.n_real, ps.velocity_gradient, ps.drho_dt)
+            self.kernel, ps.x[:n], ps.v[:n], volume[:n], ps.rho[:n], ps.h[:n], ps.nbr_start,
+            ps.nbr_index, ps.n_real, sweep_buffer(ps), ps.velocity_gradient, ps.drho_dt)
 
 
 @dataclass
@@ -308,11 +323,14 @@ class MomentumAndEnergy(Stage):
     def __call__(self, ctx):
         ps = ctx.particles
         n = ps.n_total
+        stress_over_rho2 = ps.scratch("sweep_factors", (6,))
+        rates.compute_stress_over_density_squared(n, ps.p, ps.s, ps.rho, ps.stress_weight,
+                                                  stress_over_rho2)
         rates.compute_momentum_and_energy_rates(
-            self.kernel, ps.x[:n], ps.v_pred[:n], ps.m[:n], ps.rho[:n], ps.p[:n], ps.s[:n],
+            self.kernel, ps.x[:n], ps.v_pred[:n], ps.m[:n], ps.rho[:n], stress_over_rho2[:n],
             ps.h[:n], ps.c[:n], ps.stress_weight[:n], ps.nbr_start, ps.nbr_index, ps.n_real,
-            self.alpha, self.beta,
-            self.eps0, ps.dv_dt, ps.dv_dt_mirror, ps.mirror_power, ps.de_dt)
+            self.alpha, self.beta, self.eps0, sweep_buffer(ps), ps.dv_dt, ps.dv_dt_mirror,
+            ps.mirror_power, ps.de_dt)
         ps.dv_dt_external[:] = 0.0
 
 
@@ -329,7 +347,7 @@ class Gravity(Stage):
 
     def __call__(self, ctx):
         ps = ctx.particles
-        ps.dv_dt += self.g
+        integrate.add_body_acceleration(ps.n_real, self.g, ps.dv_dt)
 
 
 @dataclass

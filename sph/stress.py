@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def jaumann_trial_deviator(s, L, shear_modulus, dt, out):
     """Write the Jaumann update of the deviator s over dt into out (3, 3) [Pa] (out may be s).
 

@@ -30,7 +30,8 @@ def test_kernel_correction_differentiates_linear_velocity_exactly_at_the_surface
     L = np.zeros((n, 3, 3))
     B = np.zeros((n, 3, 3))
     drho = np.zeros(n)
-    compute_velocity_gradient_and_density_rate(0, x, v, m, rho, hh, start, index, n, L, drho)
+    compute_velocity_gradient_and_density_rate(0, x, v, m / rho, rho, hh, start, index, n,
+                                               np.zeros((1, n, 9)), L, drho)
     compute_shape_matrix(0, x, m, rho, hh, start, index, n, B)
     corner = 0
     raw_error = np.abs(L[corner, :dim, :dim] - A).max() / np.abs(A).max()

@@ -7,7 +7,7 @@ import pytest
 from numba import njit
 
 from sph.kernels import (CUBIC_SPLINE, GAUSSIAN, SUPPORT_RATIO, WENDLAND_C2, kernel_derivative,
-                         kernel_value)
+                         kernel_gradient_factor, kernel_value)
 
 KERNELS = [CUBIC_SPLINE, GAUSSIAN, WENDLAND_C2]
 
@@ -51,6 +51,31 @@ def test_derivative_matches_finite_difference_and_support(kernel):
         fd = (_values(kernel, dim, r + eps, h)[0] - _values(kernel, dim, r - eps, h)[0]) / (2 * eps)
         assert np.allclose(dw, fd, rtol=1e-5, atol=1e-6 * np.abs(dw).max())
         beyond = _values(kernel, dim, np.array([SUPPORT_RATIO[kernel] * h * 1.0001, 5 * h]), h)
+        assert np.all(beyond == 0.0)
+
+
+@njit
+def _gradient_factors(kernel, dim, r, h):
+    out = np.empty(r.size)
+    for k in range(r.size):
+        out[k] = kernel_gradient_factor(kernel, dim, r[k] * r[k], 1.0 / h)
+    return out
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_gradient_factor_is_the_radial_derivative_over_r(kernel):
+    """The pair sweeps' form, F(r^2, 1/h) = (dW/dr)/r, equals kernel_derivative / r to
+    round-off inside the support (across the cubic spline's q = 1 seam too), is finite at
+    r = 0 and is 0 beyond kappa h, eq. (4)."""
+    h = 0.3
+    kappa = SUPPORT_RATIO[kernel]
+    r = np.concatenate([np.linspace(1e-3, kappa * h * 0.9999, 997), [h * (1 - 1e-12), h]])
+    for dim in (1, 2, 3):
+        expected = _values(kernel, dim, r, h)[1] / r
+        got = _gradient_factors(kernel, dim, r, h)
+        assert np.allclose(got, expected, rtol=1e-12, atol=1e-13 * np.abs(expected).max())
+        assert np.all(np.isfinite(_gradient_factors(kernel, dim, np.array([0.0]), h)))
+        beyond = _gradient_factors(kernel, dim, np.array([kappa * h * 1.0001, 5 * h]), h)
         assert np.all(beyond == 0.0)
 
 
