@@ -72,7 +72,9 @@ class OutputWriter:
             "pressure": ps.p[:n].copy(), "von_mises": von_mises(ps.s[:n]),
             "internal_energy": ps.e[:n].copy(), "material": ps.material[:n].astype(np.int32),
             "id": ps.pid[:n].astype(np.int64)})
-        mesh.write(os.path.join(self.outdir, "particles", name))
+        # binary, uncompressed: zlib took 0.16 s per file at 47k particles (7 s of a 3-minute
+        # run) to save 10% of the size
+        mesh.write(os.path.join(self.outdir, "particles", name), compression=None)
         self.pvd.append((time, f"particles/{name}"))
         root = ET.Element("VTKFile", type="Collection", version="0.1")
         coll = ET.SubElement(root, "Collection")

@@ -66,9 +66,9 @@ def build_cell_list(x, cell_size):
 
 @njit(cache=True)
 def _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start, cell_points,
-                 x_sorted, h_sorted, out_index, offset, write):
-    """Count (write=False) or write from out_index[offset] on (write=True) the neighbours
-    of i; returns the count. The candidates are read from x_sorted, h_sorted (the points in
+                 x_sorted, h_sorted, out_index, offset, limit):
+    """Count the neighbours of i and write the first `limit` of them from out_index[offset]
+    on (limit 0: count only); returns the count. The candidates are read from x_sorted, h_sorted (the points in
     cell order), so that a row of cells is one contiguous run of memory. Scalars only: a
     small array allocated per particle cost more than the search (measured 4 us against
     1 us per particle in 3-D)."""
@@ -107,10 +107,14 @@ def _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start, c
                 if r2 < reach * reach:
                     j = cell_points[k]
                     if j != i:
-                        if write:
+                        if count < limit:
                             out_index[offset + count] = j
                         count += 1
     return count
+
+
+#: Rows are searched in this many chunks, in parallel, each writing into its own region
+NEIGHBOUR_CHUNKS = 64
 
 
 @njit(cache=True, parallel=True)
@@ -119,6 +123,11 @@ def build_neighbour_list(x, h, n_rows, support_ratio):
 
     h (n,) smoothing lengths [m]; a pair (i, j) is listed when |x_i - x_j| <
     support_ratio (h_i + h_j)/2. Returns (nbr_start (n_rows+1,), nbr_index (pairs,)).
+
+    One search per row: each chunk of rows writes into its own region of a work array sized
+    from a sample of rows (1.3 times their mean count), and the regions are then packed. A
+    chunk that outgrows its region (denser than the sample) is searched again, with its
+    counts known, straight into the packed list.
     """
     n, dim = x.shape
     hmax = 0.0
@@ -133,20 +142,80 @@ def build_neighbour_list(x, h, n_rows, support_ratio):
         h_sorted[k] = h[j]
         for d in range(dim):
             x_sorted[k, d] = x[j, d]
-    counts = np.zeros(n_rows + 1, dtype=np.int64)
     dummy = np.empty(0, dtype=np.int32)
-    for i in prange(n_rows):
-        counts[i + 1] = _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell,
-                                     cell_start, cell_points, x_sorted, h_sorted, dummy, 0,
-                                     False)
+    # the region per row: from every 64th row's count
+    sample = 0
+    n_sample = 0
+    for i in range(0, n_rows, 64):
+        sample += _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start,
+                               cell_points, x_sorted, h_sorted, dummy, 0, 0)
+        n_sample += 1
+    per_row = int(1.3 * sample / max(n_sample, 1)) + 8
+    rows = (n_rows + NEIGHBOUR_CHUNKS - 1) // NEIGHBOUR_CHUNKS
+    region = rows * per_row
+    # int32 columns: half the memory of the list, which is most of the memory per particle
+    work = np.empty(NEIGHBOUR_CHUNKS * region, dtype=np.int32)
+    counts = np.zeros(n_rows + 1, dtype=np.int64)
+    overflow = np.zeros(NEIGHBOUR_CHUNKS, dtype=np.bool_)
+    for b in prange(NEIGHBOUR_CHUNKS):
+        used = 0
+        for i in range(b * rows, min((b + 1) * rows, n_rows)):
+            room = 0 if overflow[b] else region - used
+            count = _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start,
+                                 cell_points, x_sorted, h_sorted, work, b * region + used, room)
+            counts[i + 1] = count
+            if count > room:
+                overflow[b] = True
+            used += count
     for i in range(n_rows):
         counts[i + 1] += counts[i]
-    # int32 columns: half the memory of the list, which is most of the memory per particle
     nbr_index = np.empty(counts[n_rows], dtype=np.int32)
-    for i in prange(n_rows):
-        _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start,
-                     cell_points, x_sorted, h_sorted, nbr_index, counts[i], True)
+    for b in prange(NEIGHBOUR_CHUNKS):
+        lo = min(b * rows, n_rows)
+        hi = min((b + 1) * rows, n_rows)
+        if overflow[b]:
+            for i in range(lo, hi):
+                _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start,
+                             cell_points, x_sorted, h_sorted, nbr_index, counts[i],
+                             counts[i + 1] - counts[i])
+        else:
+            start = counts[lo]
+            for k in range(counts[hi] - start):
+                nbr_index[start + k] = work[b * region + k]
     return counts, nbr_index
+
+
+@njit(cache=True, parallel=True)
+def order_rows_upper_first(nbr_start, nbr_index, n_rows):
+    """Reorder each row in place so that its columns j > i come first (each part keeps its
+    cell order); returns upper (n_rows,) int32, the number of such columns per row.
+
+    The pair sweeps evaluate a pair of real particles once, in the row of its lower index
+    (sph/rates.py): they read nbr_index[nbr_start[i] : nbr_start[i] + upper[i]] and skip
+    the rest (ghost columns, j >= n_rows > i, are all in the upper part)."""
+    upper = np.zeros(n_rows, dtype=np.int32)
+    chunk = (n_rows + NEIGHBOUR_CHUNKS - 1) // NEIGHBOUR_CHUNKS
+    for b in prange(NEIGHBOUR_CHUNKS):
+        lower = np.empty(64, dtype=np.int32)
+        for i in range(b * chunk, min((b + 1) * chunk, n_rows)):
+            lo = nbr_start[i]
+            hi = nbr_start[i + 1]
+            if hi - lo > lower.shape[0]:
+                lower = np.empty(2 * (hi - lo), dtype=np.int32)
+            n_up = 0
+            n_low = 0
+            for k in range(lo, hi):
+                j = nbr_index[k]
+                if j > i:
+                    nbr_index[lo + n_up] = j
+                    n_up += 1
+                else:
+                    lower[n_low] = j
+                    n_low += 1
+            for k in range(n_low):
+                nbr_index[lo + n_up + k] = lower[k]
+            upper[i] = n_up
+    return upper
 
 
 @njit(cache=True)

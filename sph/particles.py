@@ -55,6 +55,8 @@ class Particles:
         # CSR neighbours of the real particles (columns include ghosts)
         self.nbr_start = np.zeros(n + 1, dtype=np.int64)
         self.nbr_index = np.zeros(0, dtype=np.int32)
+        # per row, how many columns j > i lead it (sph.neighbours.order_rows_upper_first)
+        self.nbr_upper = np.zeros(n, dtype=np.int32)
         # ghost bookkeeping
         self.ghost_source = np.zeros(0, dtype=np.int64)
         self.ghost_reflection = np.zeros((0, 3, 3))

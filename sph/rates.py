@@ -64,7 +64,7 @@ def sweep_chunks(threads):
 
 @njit(cache=True, parallel=True)
 def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h, c, w, nbr_start,
-                                      nbr_index, n_real, alpha, beta, eps0, chunk_buffer,
+                                      nbr_index, nbr_upper, n_real, alpha, beta, eps0, chunk_buffer,
                                       out_dv_dt, out_dv_dt_mirror, out_mirror_power, out_de_dt):
     """Momentum (18) and energy (11) rates; see the module docstring.
 
@@ -82,7 +82,8 @@ def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h,
     symmetry planes (the mirrored system conserves energy and is twice the real one);
     out_de_dt (n_real,) [J/kg/s] overwritten.
 
-    Each pair of real particles is evaluated once, in the row of its lower index, and
+    Each pair of real particles is evaluated once, in the row of its lower index (the
+    row's first nbr_upper[i] columns, sph.neighbours.order_rows_upper_first), and
     applied to both: f = (sigma_i/rho_i^2 + sigma_j/rho_j^2 - Pi I) . grad_i W_ij is
     symmetric in the stress and antisymmetric in grad W, so dv_i += m_j f, dv_j -= m_i f,
     and de_i, de_j both take -1/2 m f . v_ij (momentum is conserved pair by pair). The rows
@@ -119,11 +120,10 @@ def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h,
             rhoi = rho[i]
             hi = h[i]
             hi_inv = 1.0 / hi
-            for k in range(nbr_start[i], nbr_start[i + 1]):
+            # the columns j > i (order_rows_upper_first); j < i were done in row j
+            for k in range(nbr_start[i], nbr_start[i] + nbr_upper[i]):
                 # unsigned: numba wraps negative indices, at a cost per array access
                 j = np.uint32(nbr_index[k])
-                if j < i:
-                    continue   # done in row j
                 x0 = x[i, 0] - x[j, 0]
                 x1 = x2 = 0.0
                 if dim > 1:
@@ -224,11 +224,11 @@ def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h,
 
 @njit(cache=True, parallel=True)
 def compute_velocity_gradient_and_density_rate(kernel, x, v, volume, rho, h, nbr_start, nbr_index,
-                                               n_real, chunk_buffer, out_velocity_gradient,
-                                               out_drho_dt):
+                                               nbr_upper, n_real, chunk_buffer,
+                                               out_velocity_gradient, out_drho_dt):
     """Velocity gradient L and continuity rate, eq. (9).
 
-    x, v, rho, h as in compute_momentum_and_energy_rates; volume (n,) [m^3] V = m / rho
+    x, v, rho, h, nbr_upper as in compute_momentum_and_energy_rates; volume (n,) [m^3] V = m / rho
     from compute_particle_volume; chunk_buffer (chunks - 1, n_real, 9) work space.
     out_velocity_gradient (n_real, 3, 3) [1/s] and out_drho_dt (n_real,) [kg/m^3/s]
     overwritten. In 2-D the third row and column of L are zero.
@@ -256,10 +256,8 @@ def compute_velocity_gradient_and_density_rate(kernel, x, v, volume, rho, h, nbr
             hi = h[i]
             hi_inv = 1.0 / hi
             vol_i = volume[i]
-            for k in range(nbr_start[i], nbr_start[i + 1]):
+            for k in range(nbr_start[i], nbr_start[i] + nbr_upper[i]):
                 j = np.uint32(nbr_index[k])
-                if j < i:
-                    continue   # done in row j
                 d0 = xi0 - x[j, 0]
                 d1 = d2 = 0.0
                 if dim > 1:

@@ -160,6 +160,7 @@ class NeighbourSearch(Stage):
         ps.nbr_start, ps.nbr_index = neighbours.build_neighbour_list(
             ps.x[:n], ps.h[:n] + self.skin / self.support_ratio, ps.n_real,
             self.support_ratio)
+        ps.nbr_upper = neighbours.order_rows_upper_first(ps.nbr_start, ps.nbr_index, ps.n_real)
 
 
 # ---------------------------------------------------------------- state
@@ -190,7 +191,8 @@ class VelocityGradient(Stage):
         rates.compute_particle_volume(n, ps.m, ps.rho, volume)
         rates.compute_velocity_gradient_and_density_rate(
             self.kernel, ps.x[:n], ps.v[:n], volume[:n], ps.rho[:n], ps.h[:n], ps.nbr_start,
-            ps.nbr_index, ps.n_real, sweep_buffer(ps), ps.velocity_gradient, ps.drho_dt)
+            ps.nbr_index, ps.nbr_upper, ps.n_real, sweep_buffer(ps), ps.velocity_gradient,
+            ps.drho_dt)
 
 
 @dataclass
@@ -328,8 +330,8 @@ class MomentumAndEnergy(Stage):
                                                   stress_over_rho2)
         rates.compute_momentum_and_energy_rates(
             self.kernel, ps.x[:n], ps.v_pred[:n], ps.m[:n], ps.rho[:n], stress_over_rho2[:n],
-            ps.h[:n], ps.c[:n], ps.stress_weight[:n], ps.nbr_start, ps.nbr_index, ps.n_real,
-            self.alpha, self.beta, self.eps0, sweep_buffer(ps), ps.dv_dt, ps.dv_dt_mirror,
+            ps.h[:n], ps.c[:n], ps.stress_weight[:n], ps.nbr_start, ps.nbr_index, ps.nbr_upper,
+            ps.n_real, self.alpha, self.beta, self.eps0, sweep_buffer(ps), ps.dv_dt, ps.dv_dt_mirror,
             ps.mirror_power, ps.de_dt)
         ps.dv_dt_external[:] = 0.0
 

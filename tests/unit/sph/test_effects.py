@@ -4,7 +4,7 @@ import pytest
 
 from sph.rates import (apply_kernel_gradient_correction, compute_shape_matrix,
                        compute_velocity_gradient_and_density_rate)
-from sph.neighbours import build_neighbour_list
+from sph.neighbours import build_neighbour_list, order_rows_upper_first
 from tests.helpers import simulation
 
 
@@ -30,7 +30,8 @@ def test_kernel_correction_differentiates_linear_velocity_exactly_at_the_surface
     L = np.zeros((n, 3, 3))
     B = np.zeros((n, 3, 3))
     drho = np.zeros(n)
-    compute_velocity_gradient_and_density_rate(0, x, v, m / rho, rho, hh, start, index, n,
+    upper = order_rows_upper_first(start, index, n)
+    compute_velocity_gradient_and_density_rate(0, x, v, m / rho, rho, hh, start, index, upper, n,
                                                np.zeros((1, n, 9)), L, drho)
     compute_shape_matrix(0, x, m, rho, hh, start, index, n, B)
     corner = 0

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from sph.neighbours import build_neighbour_list, build_neighbour_list_brute_force
+from sph.neighbours import (build_neighbour_list, build_neighbour_list_brute_force,
+                            order_rows_upper_first)
 
 
 @pytest.mark.parametrize("dim", [1, 2, 3])
@@ -18,6 +19,41 @@ def test_cell_list_finds_exactly_the_brute_force_pairs(dim):
     for i in range(n_rows):
         assert sorted(index[start[i]:start[i + 1]]) == sorted(index_b[start_b[i]:start_b[i + 1]])
     assert start[-1] > 10 * n_rows * 0.1   # the test is not vacuous
+
+
+def test_a_dense_clump_beyond_the_sampled_density_is_still_listed_exactly():
+    """The single-pass search sizes each chunk's region from every 64th row; rows 6400 on
+    sit in a clump 50x denser than the sample saw, so their chunks outgrow the regions and
+    are searched again: the pairs must still be exactly the brute-force ones."""
+    rng = np.random.default_rng(7)
+    sparse = rng.random((6400, 2)) * 4.0
+    clump = 2.0 + rng.random((1000, 2)) * 0.08
+    x = np.vstack([sparse, clump])
+    h = np.full(len(x), 0.02)
+    start, index = build_neighbour_list(x, h, len(x), 2.0)
+    start_b, index_b = build_neighbour_list_brute_force(x, h, len(x), 2.0)
+    assert np.array_equal(start, start_b)
+    for i in range(len(x)):
+        assert sorted(index[start[i]:start[i + 1]]) == sorted(index_b[start_b[i]:start_b[i + 1]])
+    assert np.diff(start)[6400:].mean() > 20 * np.diff(start)[:6400].mean()
+
+
+def test_rows_put_the_higher_columns_first_and_keep_their_pairs():
+    """order_rows_upper_first: every row keeps its set of columns, those j > i lead (in
+    their cell order) and upper counts them; the sweeps read only that part."""
+    rng = np.random.default_rng(3)
+    x = rng.random((1500, 3))
+    h = np.full(len(x), 0.06)
+    n_rows = 1200
+    start, index = build_neighbour_list(x, h, n_rows, 2.0)
+    before = index.copy()
+    upper = order_rows_upper_first(start, index, n_rows)
+    for i in range(n_rows):
+        row, old = index[start[i]:start[i + 1]], before[start[i]:start[i + 1]]
+        assert sorted(row) == sorted(old)
+        assert np.all(row[:upper[i]] > i) and np.all(row[upper[i]:] < i)
+        assert list(row[:upper[i]]) == [j for j in old if j > i]
+    assert 0 < upper.sum() < index.size
 
 
 def test_single_point_and_far_apart_points_have_no_neighbours():
