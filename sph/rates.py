@@ -1,6 +1,7 @@
 """SPH rates: the pair sums of the conservation equations (paper section 3.1-3.2).
 
-Two gather sweeps over one CSR neighbour list (see sph/neighbours.py):
+Two sweeps over one CSR neighbour list (see sph/neighbours.py); each pair of real particles
+is evaluated once and applied to both (see compute_momentum_and_energy_rates):
 
 - `compute_momentum_and_energy_rates`: momentum with artificial viscosity, eq. (18), and
   energy, eq. (11), at x_n with the stress sigma_n (tension-positive, sigma = -p I + s):
@@ -13,13 +14,14 @@ Two gather sweeps over one CSR neighbour list (see sph/neighbours.py):
   Pi_ij = (-alpha c_ij mu_ij + beta mu_ij^2) / rho_ij when v_ij . x_ij < 0, else 0;
   mu_ij = h_ij v_ij . x_ij / (x_ij^2 + eps0 h_ij^2). Each pair term is antisymmetric in
   (i, j), so the sum of m_i dv_i/dt over all particles is zero to round-off (momentum) and
-  sum m_i (v_i . dv_i/dt + de_i/dt) is zero (energy).
+  sum m_i (v_i . dv_i/dt + de_i/dt) is zero (energy); evaluated once per pair, it is
+  applied as an equal and opposite force.
 
 - `compute_velocity_gradient_and_density_rate`: at x_{n+1} with v_{n+1/2}
       L_i = sum_j V_j (v_j - v_i) (x) grad_i W_ij          (velocity gradient, 1/s)
       drho_i/dt = rho_i sum_j V_j (v_i - v_j) . grad_i W_ij  (continuity, eq. 9)
-  with V_j = m_j / rho_j (`compute_particle_volume`). The kernel-gradient correction has its own sweep for the
-  shape matrix B_i = sum_j V_j (x_j - x_i) (x) grad_i W_ij.
+  with V_j = m_j / rho_j (`compute_particle_volume`). The kernel-gradient correction has
+  its own (gather) sweep for the shape matrix B_i = sum_j V_j (x_j - x_i) (x) grad_i W_ij.
 
 Rows are the real particles 0..n_real-1; columns may be ghosts. Pairs use h_ij = (h_i+h_j)/2.
 """
