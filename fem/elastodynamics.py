@@ -987,20 +987,23 @@ class FarField:
         nodes = np.zeros((k, d + 1), dtype=np.int64)
         weights = np.zeros((k, d + 1))
         scale = float(np.ptp(x, axis=0).max()) if x.size else 1.0
-        for p in range(k):
-            best = None
-            for c in cand.links(p):
-                xc = x[gdofs[c]]
-                jac = (xc[1:] - xc[0]).T
-                lam = np.linalg.solve(jac, pts[p] - xc[0])
-                bary = np.concatenate([[1.0 - lam.sum()], lam])
-                if bary.min() >= -1e-9 * max(1.0, scale):
-                    best = (c, bary)
-                    break
-            if best is not None:
-                found[p] = True
-                nodes[p] = vdofs[best[0]]
-                weights[p] = np.clip(best[1], 0.0, None) / np.clip(best[1], 0.0, None).sum()
+        # every (point, candidate cell) pair at once: barycentric coordinates from one
+        # batched solve (a Python loop of small solves took 4.4 s for the 48 mm band)
+        point = np.repeat(np.arange(k), np.diff(cand.offsets))
+        cells = cand.array
+        if cells.size:
+            xc = x[gdofs[cells]]                                   # (m, d + 1, d)
+            jac = np.transpose(xc[:, 1:] - xc[:, :1], (0, 2, 1))   # columns: the edges
+            lam = np.linalg.solve(jac, (pts[point] - xc[:, 0])[..., None])[..., 0]
+            bary = np.concatenate([1.0 - lam.sum(axis=1, keepdims=True), lam], axis=1)
+            inside = np.flatnonzero(bary.min(axis=1) >= -1e-9 * max(1.0, scale))
+            # the first candidate holding each point
+            hit_points, first = np.unique(point[inside], return_index=True)
+            hit = inside[first]
+            found[hit_points] = True
+            nodes[hit_points] = vdofs[cells[hit]]
+            w = np.clip(bary[hit], 0.0, None)
+            weights[hit_points] = w / w.sum(axis=1, keepdims=True)
         owner = np.where(found, self.comm.rank, self.comm.size)
         gowner = np.empty_like(owner)
         self.comm.Allreduce(owner, gowner, op=MPI.MIN)
