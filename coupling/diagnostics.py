@@ -13,6 +13,8 @@ gravity is not measured against round-off). momentum_error is the largest
 import numpy as np
 from numba import njit, prange
 
+from sph.integrate import REDUCTION_CHUNKS
+
 
 class RunUnstable(RuntimeError):
     """The run became numerically unstable; the message names step, time, where and what."""
@@ -62,10 +64,10 @@ class Budget:
 def first_unphysical_particle(n, v, x, rho, p):
     """(i, what) of the first real particle with a non-finite v (what 0), x (1), rho (2) or
     p (3), or a density <= 0 (4); (-1, -1) when all are sound. One parallel pass."""
-    chunk = (n + 63) // 64
-    found = np.full(64, -1)
-    kind = np.full(64, -1)
-    for b in prange(64):
+    chunk = (n + REDUCTION_CHUNKS - 1) // REDUCTION_CHUNKS
+    found = np.full(REDUCTION_CHUNKS, -1)
+    kind = np.full(REDUCTION_CHUNKS, -1)
+    for b in prange(REDUCTION_CHUNKS):
         for i in range(b * chunk, min((b + 1) * chunk, n)):
             what = -1
             for d in range(v.shape[1]):
@@ -85,7 +87,7 @@ def first_unphysical_particle(n, v, x, rho, p):
                 found[b] = i
                 kind[b] = what
                 break
-    for b in range(64):
+    for b in range(REDUCTION_CHUNKS):
         if found[b] >= 0:
             return found[b], kind[b]
     return -1, -1

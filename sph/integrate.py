@@ -68,7 +68,7 @@ def kick_drift(n_real, dt_kick, dt, dv_dt, dv_dt_external, dv_dt_mirror, mirror_
 
 @njit(cache=True, parallel=True)
 def add_body_acceleration(n_real, g, inout_dv_dt):
-    """dv/dt += g (3,) [m/s^2], a body force per unit mass (gravity), real particles."""
+    """dv/dt += g (dim,) [m/s^2], a body force per unit mass (gravity), real particles."""
     dim = inout_dv_dt.shape[1]
     for i in prange(n_real):
         for d in range(dim):
