@@ -1,10 +1,13 @@
-"""Neighbour search: a cell-linked list in numba, O(N), rebuilt every step.
+"""Neighbour search: a cell-linked list in numba, O(N), rebuilt every step or, with a Verlet
+skin (sph.stages.VerletSkin), when the skin is used up.
 
 Cells have half the side of the largest support radius, so the neighbours of a particle lie
-in the 5^d cells around its own (SPAN = 2 cells either way). The result is a CSR list (`nbr_start`, `nbr_index`) of the
-pairs within the pair support radius kappa * (h_i + h_j) / 2, i != j, for the first
-`n_rows` particles (the real ones); the columns may be any of the `n` points (real and ghost).
-Neighbours of a row come out in cell order, which keeps memory access local.
+in the 5^d cells around its own (SPAN = 2 cells either way). The result is a CSR list
+(`nbr_start`, `nbr_index`) of the pairs within the pair support radius
+kappa * (h_i + h_j) / 2, i != j, for the first `n_rows` particles (the real ones); the
+columns may be any of the `n` points (real and ghost). Neighbours of a row come out in cell
+order, which keeps memory access local; order_rows_upper_first then puts a row's columns
+j > i first, for the pair sweeps.
 """
 import numpy as np
 from numba import njit, prange
