@@ -71,10 +71,10 @@ def build_cell_list(x, cell_size):
 def _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start, cell_points,
                  x_sorted, h_sorted, out_index, offset, limit):
     """Count the neighbours of i and write the first `limit` of them from out_index[offset]
-    on (limit 0: count only); returns the count. The candidates are read from x_sorted, h_sorted (the points in
-    cell order), so that a row of cells is one contiguous run of memory. Scalars only: a
-    small array allocated per particle cost more than the search (measured 4 us against
-    1 us per particle in 3-D)."""
+    on (limit 0: count only); returns the count. The candidates are read from x_sorted,
+    h_sorted (the points in cell order), so that a row of cells is one contiguous run of
+    memory. Scalars only: a small array allocated per particle cost more than the search
+    (measured 4 us against 1 us per particle in 3-D)."""
     dim = x.shape[1]
     xi0 = x[i, 0]
     xi1 = x[i, 1] if dim > 1 else 0.0

@@ -42,8 +42,9 @@ def compute_particle_volume(n, m, rho, out_volume):
 
 @njit(cache=True, parallel=True)
 def compute_stress_over_density_squared(n, p, s, rho, w, out):
-    """w sigma / rho^2 [Pa m^6/kg^2] with sigma = -p I + s, in the order xx, yy, zz, xy, xz, yz, for the first n points; out (n, 6) overwritten.
-    The per-particle factor of eq. (18), computed once per particle instead of per pair."""
+    """w sigma / rho^2 [Pa m^6/kg^2] with sigma = -p I + s, in the order xx, yy, zz, xy, xz,
+    yz, for the first n points; out (n, 6) overwritten. The per-particle factor of eq. (18),
+    computed once per particle instead of per pair."""
     for i in prange(n):
         f = w[i] / (rho[i] * rho[i])
         out[i, 0] = (s[i, 0, 0] - p[i]) * f
@@ -52,6 +53,33 @@ def compute_stress_over_density_squared(n, p, s, rho, w, out):
         out[i, 3] = s[i, 0, 1] * f
         out[i, 4] = s[i, 0, 2] * f
         out[i, 5] = s[i, 1, 2] * f
+
+
+@njit(cache=True)
+def _row(a, i):
+    """Row i of a (n, dim) as three scalars, 0 beyond dim (read once per row: the sweeps'
+    stores may alias a, so the compiler does not hoist these loads itself)."""
+    dim = a.shape[1]
+    return a[i, 0], a[i, 1] if dim > 1 else 0.0, a[i, 2] if dim > 2 else 0.0
+
+
+@njit(cache=True)
+def _difference(a0, a1, a2, a, j):
+    """(a0, a1, a2) - row j of a (n, dim), 0 beyond dim."""
+    dim = a.shape[1]
+    d1 = d2 = 0.0
+    if dim > 1:
+        d1 = a1 - a[j, 1]
+    if dim > 2:
+        d2 = a2 - a[j, 2]
+    return a0 - a[j, 0], d1, d2
+
+
+@njit(cache=True)
+def _pair_h_inverse(hi, hi_inv, hj):
+    """1 / h_ij, h_ij = (h_i + h_j)/2 [1/m]: no division when the pair has one smoothing
+    length."""
+    return hi_inv if hj == hi else 2.0 / (hi + hj)
 
 
 #: The sweeps run over chunks of rows in parallel; at least 2, so that 1 and 2 threads give
@@ -122,35 +150,26 @@ def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h,
             rhoi = rho[i]
             hi = h[i]
             hi_inv = 1.0 / hi
+            xi0, xi1, xi2 = _row(x, i)
+            vi0, vi1, vi2 = _row(v, i)
             # the columns j > i (order_rows_upper_first); j < i were done in row j
             for k in range(nbr_start[i], nbr_start[i] + nbr_upper[i]):
                 # unsigned: numba wraps negative indices, at a cost per array access
                 j = np.uint32(nbr_index[k])
-                x0 = x[i, 0] - x[j, 0]
-                x1 = x2 = 0.0
-                if dim > 1:
-                    x1 = x[i, 1] - x[j, 1]
-                if dim > 2:
-                    x2 = x[i, 2] - x[j, 2]
+                x0, x1, x2 = _difference(xi0, xi1, xi2, x, j)
                 r2 = x0 * x0 + x1 * x1 + x2 * x2
                 hj = h[j]
                 hij = 0.5 * (hi + hj)
-                # 1 / h_ij: no division when the pair has one smoothing length
-                h_inv = hi_inv if hj == hi else 1.0 / hij
-                fac = kernel_gradient_factor(kernel, dim, r2, h_inv)
+                fac = kernel_gradient_factor(kernel, dim, r2, _pair_h_inverse(hi, hi_inv, hj))
                 if fac == 0.0:
                     continue   # beyond the support (a Verlet skin lists such pairs)
-                v0 = v[i, 0] - v[j, 0]
-                v1 = v2 = 0.0
-                if dim > 1:
-                    v1 = v[i, 1] - v[j, 1]
-                if dim > 2:
-                    v2 = v[i, 2] - v[j, 2]
+                v0, v1, v2 = _difference(vi0, vi1, vi2, v, j)
                 # eq. (12)-(17) with mu = h_ij vxn / d, d = r^2 + eps0 h_ij^2, vxn = min(v.x, 0):
                 # Pi = (w_i+w_j)/2 (-alpha c_ij mu + beta mu^2) / rho_ij, one division
                 vxn = min(v0 * x0 + v1 * x1 + v2 * x2, 0.0)
                 d = r2 + eps0 * hij * hij
-                pi_ij = ((wi + w[j]) * hij * vxn * (-alpha * 0.5 * (ci + c[j]) * d + beta * hij * vxn)
+                pi_ij = ((wi + w[j]) * hij * vxn
+                         * (-alpha * 0.5 * (ci + c[j]) * d + beta * hij * vxn)
                          / (d * d * (rhoi + rho[j])))
                 g0 = x0 * fac
                 g1 = x1 * fac
@@ -179,11 +198,11 @@ def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h,
                     b0 += mj * f0
                     b1 += mj * f1
                     b2 += mj * f2
-                    work = f0 * (v[i, 0] + v[j, 0])
+                    work = f0 * (vi0 + v[j, 0])
                     if dim > 1:
-                        work += f1 * (v[i, 1] + v[j, 1])
+                        work += f1 * (vi1 + v[j, 1])
                     if dim > 2:
-                        work += f2 * (v[i, 2] + v[j, 2])
+                        work += f2 * (vi2 + v[j, 2])
                     power += 0.5 * mj * work
                 elif chunk == 0:
                     out_dv_dt[j, 0] -= mi * f0
@@ -249,35 +268,21 @@ def compute_velocity_gradient_and_density_rate(kernel, x, v, volume, rho, h, nbr
         for i in range(chunk * rows, min((chunk + 1) * rows, n_real)):
             # scalar accumulators (a (3,3) array per particle cost 40% of this sweep)
             l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
-            xi0 = x[i, 0]
-            vi0 = v[i, 0]
-            xi1 = x[i, 1] if dim > 1 else 0.0
-            vi1 = v[i, 1] if dim > 1 else 0.0
-            xi2 = x[i, 2] if dim > 2 else 0.0
-            vi2 = v[i, 2] if dim > 2 else 0.0
+            xi0, xi1, xi2 = _row(x, i)
+            vi0, vi1, vi2 = _row(v, i)
             hi = h[i]
             hi_inv = 1.0 / hi
             vol_i = volume[i]
             for k in range(nbr_start[i], nbr_start[i] + nbr_upper[i]):
                 j = np.uint32(nbr_index[k])
-                d0 = xi0 - x[j, 0]
-                d1 = d2 = 0.0
-                if dim > 1:
-                    d1 = xi1 - x[j, 1]
-                if dim > 2:
-                    d2 = xi2 - x[j, 2]
+                d0, d1, d2 = _difference(xi0, xi1, xi2, x, j)
                 r2 = d0 * d0 + d1 * d1 + d2 * d2
-                hj = h[j]
-                h_inv = hi_inv if hj == hi else 2.0 / (hi + hj)
-                fac = kernel_gradient_factor(kernel, dim, r2, h_inv)
+                fac = kernel_gradient_factor(kernel, dim, r2, _pair_h_inverse(hi, hi_inv, h[j]))
                 if fac == 0.0:
                     continue   # (a coincident pair adds nothing: x_ij = 0, fac finite)
-                u0 = v[j, 0] - vi0
-                u1 = u2 = 0.0
-                if dim > 1:
-                    u1 = v[j, 1] - vi1
-                if dim > 2:
-                    u2 = v[j, 2] - vi2
+                # v_j - v_i, exactly -(v_i - v_j)
+                u0, u1, u2 = _difference(vi0, vi1, vi2, v, j)
+                u0, u1, u2 = -u0, -u1, -u2
                 g0 = d0 * fac
                 g1 = d1 * fac
                 g2 = d2 * fac

@@ -331,8 +331,8 @@ class MomentumAndEnergy(Stage):
         rates.compute_momentum_and_energy_rates(
             self.kernel, ps.x[:n], ps.v_pred[:n], ps.m[:n], ps.rho[:n], stress_over_rho2[:n],
             ps.h[:n], ps.c[:n], ps.stress_weight[:n], ps.nbr_start, ps.nbr_index, ps.nbr_upper,
-            ps.n_real, self.alpha, self.beta, self.eps0, sweep_buffer(ps), ps.dv_dt, ps.dv_dt_mirror,
-            ps.mirror_power, ps.de_dt)
+            ps.n_real, self.alpha, self.beta, self.eps0, sweep_buffer(ps), ps.dv_dt,
+            ps.dv_dt_mirror, ps.mirror_power, ps.de_dt)
         ps.dv_dt_external[:] = 0.0
 
 
