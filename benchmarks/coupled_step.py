@@ -65,8 +65,8 @@ def main():
     steps_total = scene.run.end_time / sim.ctx.dt
     print(f"crater scene: {sim.particles.n_real} particles, {sim.far_field.num_global_nodes} "
           f"far-field nodes, dt {sim.ctx.dt:.3g} s, setup {setup:.1f} s")
-    print(f"| part | ms per step | share |")
-    print(f"|---|---|---|")
+    print("| part | ms per step | share |")
+    print("|---|---|---|")
     for key, val in totals.items():
         print(f"| {key} | {1e3 * val / args.steps:.3f} | {val / wall:.1%} |")
     print(f"| whole step | {1e3 * per:.3f} | 100% |")

@@ -32,11 +32,10 @@ def _parser():
 
 
 def build(scene_path, overrides):
-    """Scene file -> ready Simulation (raises SceneError on bad input; writes nothing)."""
+    """Scene file -> ready Simulation (raises an InputError on bad input; writes nothing)."""
     from .build import build_simulation
     from .scene import load_scene
-    scene = load_scene(scene_path, overrides)
-    return build_simulation(scene)
+    return build_simulation(load_scene(scene_path, overrides))
 
 
 def _format_warning(message, category, filename, lineno, line=None):
@@ -47,18 +46,19 @@ def main(argv=None):
     import warnings
     warnings.formatwarning = _format_warning
     args = _parser().parse_args(argv)
-    from .scene import SceneError
+    from core.errors import InputError
     t0 = time.perf_counter()
     try:
         sim = build(args.scene, args.set)
-    except SceneError as err:
+    except InputError as err:
         from mpi4py import MPI
         if MPI.COMM_WORLD.rank == 0:
             print(f"crater: invalid scene: {err}", file=sys.stderr)
         return EXIT_INVALID
     if args.command == "check":
         print(f"scene: {args.scene}" + (f" ({sim.scene.title})" if sim.scene.title else ""))
-        for line in sim.summary_lines():
+        from .report import check_lines
+        for line in check_lines(sim):
             print(line)
         print("plan:")
         for line in sim.plan.describe():
@@ -69,7 +69,8 @@ def main(argv=None):
 
 
 def run(sim, args):
-    from .diagnostics import RunUnstable
+    from core.errors import RunUnstable
+
     from .outputs import OutputWriter
     from .progress import Progress
     outdir = args.outdir or os.path.join("runs", os.path.splitext(os.path.basename(args.scene))[0])

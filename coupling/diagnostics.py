@@ -13,11 +13,8 @@ gravity is not measured against round-off). momentum_error is the largest
 import numpy as np
 from numba import njit, prange
 
+from core.errors import RunUnstable
 from sph.integrate import REDUCTION_CHUNKS
-
-
-class RunUnstable(RuntimeError):
-    """The run became numerically unstable; the message names step, time, where and what."""
 
 
 class Budget:

@@ -1,78 +1,75 @@
-"""The far field in a scene: the [far_field] section, its mesh, and its stages.
+"""The far field in a scene: the [far_field] section's mesh, material and options, and its
+stages.
 
-Stages (phases of sph/stages.py):
-    timestep  FarFieldTimeStep   dt <= the mesh's critical step (fem/elastodynamics.py)
+Stages (phases of core/stages.py):
+    timestep  FarFieldTimeStep   dt <= the mesh's critical step (fem.FarField)
     to_fe     SurfaceLoad        a prescribed load on a mesh group (Lamb's problem)
     fe_step   FarFieldStep       one central-difference step with the forces added this step
 
 The far field is partitioned by dolfinx over the MPI ranks; every rank runs the same loop.
+The scene has been validated (coupling/validate.py); what only the mesh or the solver can
+tell (a mesh generator failing, a receiver outside a mesh file) they raise as their own
+InputError (core/errors.py).
 """
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from sph.stages import Stage
+from core.stages import Stage
+from meshes.record import Group
 
-from .scene import SceneError
+#: the axis normal to each group that may carry rollers (u_axis = 0 there)
+ROLLER_AXIS = {Group.SYMMETRY_X0: 0, Group.SYMMETRY_Y0: 1, Group.SIDES: 1}
+#: the mesh's boundary inside the SPH region, where the transition band starts
+INTERFACE_GROUPS = {"crater": (Group.INTERFACE,), "bar": (Group.RIGHT_END,)}
 
 
 def far_field_material(scene, materials):
-    """The fem ElasticMaterial of [far_field].material, or SceneError."""
-    from fem.errors import MaterialError
-    from fem.material import ElasticMaterial
-    ffs = scene.far_field
-    if ffs.material not in materials:
-        raise SceneError(f"far_field.material: unknown material '{ffs.material}'")
-    mat = materials[ffs.material]
-    if mat.__class__.__name__ != "Elastic":
-        raise SceneError(f"far_field.material: '{ffs.material}' is {type(mat).__name__}; the far "
-                         "field is linear elastic (model = \"elastic\")")
-    try:
-        return ElasticMaterial.from_shear_bulk(mat.density, mat.shear_modulus, mat.bulk_modulus)
-    except MaterialError as err:
-        raise SceneError(f"far_field.material: {err}") from None
+    """The fem ElasticMaterial of [far_field].material (an elastic material)."""
+    from fem import ElasticMaterial
+    mat = materials[scene.far_field.material]
+    return ElasticMaterial.from_shear_bulk(mat.density, mat.shear_modulus, mat.bulk_modulus)
 
 
 def far_field_options(scene):
-    from fem.elastodynamics import FarFieldOptions
-    return FarFieldOptions(absorbing=None if scene.far_field.absorbing else ())
+    """fem.FarFieldOptions of [far_field]: dashpots on the outer boundary unless
+    absorbing = false, rollers on the groups named (default: the mesh's symmetry planes),
+    the safety factor on the critical step."""
+    from fem import FarFieldOptions
+    ffs = scene.far_field
+    options = {"absorbing": None if ffs.absorbing else ()}
+    if ffs.rollers is not None:
+        options["rollers"] = tuple((Group(g), ROLLER_AXIS[Group(g)]) for g in ffs.rollers)
+    if ffs.cfl_safety is not None:
+        options["cfl_safety"] = ffs.cfl_safety
+    return FarFieldOptions(**options)
 
 
 def build_far_field(scene, materials):
-    """FarField of the scene (dolfinx imported only here), or SceneError."""
-    from fem.elastodynamics import FarField
-    from fem.errors import FarFieldError, MaterialError
-    from meshes.errors import MeshError
-    ffs = scene.far_field
-    where = "far_field"
-    material = far_field_material(scene, materials)
-    try:
-        record = far_field_mesh(scene)
-        ff = FarField(record, material, far_field_options(scene))
-        if scene.run.gravity is not None and ffs.gravity_preload:
-            ff.apply_gravity_preload(gravity=-scene.run.gravity[-1])
-    except (MeshError, FarFieldError, MaterialError) as err:
-        raise SceneError(f"{where}: {err}") from None
+    """(FarField, MeshRecord) of a far field alone (dolfinx imported only here)."""
+    from fem import FarField
+    record = far_field_mesh(scene)
+    ff = FarField(record, far_field_material(scene, materials), far_field_options(scene))
+    if scene.run.gravity is not None and scene.far_field.gravity_preload:
+        ff.apply_gravity_preload(gravity=-scene.run.gravity[-1])
     return ff, record
 
 
 def far_field_mesh(scene):
     """The MeshRecord of [far_field] (generated in memory or read)."""
     import meshes
-    from meshes.io import read_mesh
     ffs = scene.far_field
     size = ffs.element_size
     outer = ffs.outer_size if ffs.outer_size is not None else 4.0 * size
     if ffs.mesh == "file":
-        if not ffs.mesh_file:
-            raise SceneError("far_field.mesh_file: required with mesh = \"file\"")
-        return read_mesh(ffs.mesh_file)
+        return meshes.read_mesh(ffs.mesh_file)
     if ffs.mesh == "lamb":
-        if scene.dimension != 2:
-            raise SceneError("far_field.mesh: lamb is a 2-D mesh")
         return meshes.build_lamb_mesh(half_width=ffs.half_width, depth=ffs.depth, size=size,
                                       outer_size=outer, size_growth=ffs.size_growth)
+    if ffs.mesh == "bar":
+        return meshes.build_bar_mesh(length=ffs.length, width=ffs.width, size=size,
+                                     structured=False)
     return meshes.build_crater_mesh(dim=scene.dimension, radius=ffs.radius, height=ffs.height,
                                     near_field=ffs.near_field, near_field_radius=ffs.near_field_radius,
                                     near_field_depth=ffs.near_field_depth, interface_size=size,
@@ -132,7 +129,7 @@ class SurfaceLoad(Stage):
 
 @dataclass
 class FarFieldStep(Stage):
-    """One central-difference step of the far field (fem/elastodynamics.py), or, subcycled,
+    """One central-difference step of the far field (fem.FarField.step), or, subcycled,
     n equal substeps of at most its own stable step, the band's forces held on each.
 
     Subcycled, the far field's kicks cover the SPH kick's interval, [t^n - dt_prev / 2,
@@ -193,34 +190,3 @@ class FarFieldStep(Stage):
                 row[f"{name}_u{axis}"] = float(vals.displacement[k, a])
             for a, axis in enumerate("xyz"[:dim]):
                 row[f"{name}_v{axis}"] = float(vals.velocity[k, a])
-
-
-def build_far_field_stages(scene, materials, coupled=None):
-    """(far field, stages, {receiver: probe index}, mesh quality) for the [far_field] section;
-    coupled: (far field, mesh record, band stages) of a transition band already built."""
-    if coupled is None:
-        ff, record = build_far_field(scene, materials)
-        band_stages = []
-    else:
-        ff, record, band_stages = coupled
-    subcycle = coupled is not None and scene.far_field.subcycle
-    stages = ([] if subcycle else [FarFieldTimeStep(ff)]) + band_stages
-    load = scene.far_field.load
-    if load is not None:
-        if load.group not in record.group_names:
-            raise SceneError(f"far_field.load.group: the mesh has no group '{load.group}' "
-                             f"(it has {', '.join(record.group_names)})")
-        direction = np.array(load.direction, dtype=float)
-        if direction.size != scene.dimension or not np.linalg.norm(direction) > 0:
-            raise SceneError(f"far_field.load.direction: needs {scene.dimension} components, not all zero")
-        stages.append(SurfaceLoad(ff, load.group, direction / np.linalg.norm(direction),
-                                  load.amplitude, load.shape, load.duration))
-    names = [n for n, _ in scene.receivers.items()]
-    probe, inside = None, {}
-    if names:
-        pts = np.array([scene.receivers.get(n) for n in names], dtype=float)
-        probe = ff.create_probe(pts)
-        inside = {n: k for k, n in enumerate(names) if probe.inside[k]}
-    stages.append(FarFieldStep(ff, inside, probe, coupled=coupled is not None,
-                               subcycle=subcycle))
-    return ff, stages, inside, record.quality

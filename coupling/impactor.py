@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from sph.stages import Stage
+from core.stages import Stage
 
 
 @njit(cache=True)
@@ -181,5 +181,38 @@ class PounderMotion(Stage):
         dim_axis = {2: "momentum_y", 3: "momentum_z"}
         row[dim_axis[ctx.particles.dim]] += p.mass * v_half
         g_axis = {2: "impulse_y", 3: "impulse_z"}
-        t_kick = ctx.time - 0.5 * ctx.dt_prev if ctx.step else 0.0
-        row[g_axis[ctx.particles.dim]] -= p.mass * self.g * t_kick
+        row[g_axis[ctx.particles.dim]] -= p.mass * self.g * ctx.kick_time
+
+
+def axis_fraction(scene):
+    """The fraction of an axisymmetric body that the model holds: 1/2 per symmetry plane
+    through the vertical axis (x = 0, and y = 0 in 3-D)."""
+    count = 0
+    for bd in scene.boundaries:
+        if bd.kind != "symmetry":
+            continue
+        n = np.array(bd.normal) / np.linalg.norm(bd.normal)
+        on_axis = abs(np.dot(np.array(bd.point)[:-1], n[:-1])) < 1e-12 and abs(n[-1]) < 1e-12
+        if on_axis:
+            count += 1
+    return 0.5 ** count
+
+
+def build_pounder(scene, ground, contact_modulus):
+    """The pounder of [impactor] above the ground [m] with the speed `velocity` at first
+    contact (it gains speed in the gap under gravity), and its contact stiffness
+    k = contact_stiffness * M dx^(d-2), M = contact_modulus [Pa] (module docstring).
+
+    Returns (Pounder, stiffness [N/m])."""
+    imp = scene.impactor
+    dim, dx = scene.dimension, scene.sph.spacing
+    g = -scene.run.gravity[-1]
+    gap = imp.gap if imp.gap is not None else 0.5 * dx
+    contact_radius = 0.5 * dx
+    z_b = ground + gap + contact_radius
+    speed = math.sqrt(max(imp.velocity ** 2 - 2.0 * g * gap, 0.0))
+    fraction = axis_fraction(scene)
+    mass = imp.density * Pounder.volume(imp.height, imp.bottom_radius, imp.top_radius, dim) * fraction
+    pounder = Pounder(imp.height, imp.bottom_radius, imp.top_radius, imp.density, mass, fraction,
+                      z_b, -speed, z_bottom0=z_b, ground=ground, contact_radius=contact_radius)
+    return pounder, imp.contact_stiffness * contact_modulus * dx ** (dim - 2)

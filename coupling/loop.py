@@ -1,25 +1,29 @@
 """The explicit loop: run the plan's stages step by step, record the budgets, write outputs.
 
 One step: neighbours -> state -> timestep -> rates -> to_fe -> fe_step -> to_sph ->
-integrate (sph/stages.py). The step size is the smallest limit the timestep stages report.
+integrate (core/stages.py). The step size is the smallest limit the timestep stages report.
 """
 import math
 import time as wallclock
 
 import numpy as np
 
-from sph.stages import PHASES, StepContext
+from core.errors import RunUnstable
+from core.stages import StepContext
 
-from .diagnostics import Budget, RunUnstable, check_finite
-
-PRE_DT = {"neighbours", "state", "timestep"}
+from .diagnostics import Budget, check_finite
+from .far_field import FarFieldStep
 
 
 class Simulation:
     """A built scene: particles, plan and (optionally) far field, ready to run."""
 
-    def __init__(self, scene, plan, particles, materials, index, far_field=None, fe_receivers=None):
+    def __init__(self, scene, plan, particles, materials, index, far_field=None, effects=()):
+        """plan: coupling.plan.Plan; particles: sph Particles or None; materials: {name:
+        record}; index: {material name: particle indices}; far_field: fem FarField or None;
+        effects: the names of the effects the plan comes from (coupling/effects.py)."""
         self.scene = scene
+        self.effects = list(effects)
         self.plan = plan
         self.particles = particles
         self.materials = materials
@@ -29,16 +33,16 @@ class Simulation:
         if scene.run.gravity is not None:
             g[: scene.dimension] = scene.run.gravity
         self.ctx = StepContext(particles=particles, gravity=g)
-        self.pre = [st for st in plan.stages if st.phase in PRE_DT]
-        self.post = [st for st in plan.stages if st.phase not in PRE_DT]
+        self.pre = plan.before_step_size()
+        self.post = plan.after_step_size()
         self.dt0 = None
         self.budget = Budget(far_field.reference_strain_energy if far_field is not None else 0.0)
         self.history = []
         from mpi4py import MPI
         self.comm = far_field.comm if far_field is not None else MPI.COMM_WORLD
         # receivers: the far field takes those inside its mesh, the nearest particle the rest
-        self.fe_step = next((st for st in plan.stages if st.name == "FarFieldStep"), None)
-        fe_receivers = fe_receivers or {}
+        self.fe_step = plan.first(FarFieldStep)
+        fe_receivers = self.fe_step.receivers if self.fe_step is not None else {}
         self.receivers = {}
         if particles is not None:
             self.x0 = particles.x[: particles.n_real].copy()
@@ -49,21 +53,12 @@ class Simulation:
         else:
             self.x0 = np.zeros((0, scene.dimension))
             self.total_mass = 0.0
-        missing = [n for n, _ in scene.receivers.items()
-                   if n not in fe_receivers and n not in self.receivers]
-        if missing:
-            from .scene import SceneError
-            raise SceneError(f"receivers.{missing[0]}: the point is neither in the far-field "
-                             "mesh nor near a particle")
         self.ppv = {name: 0.0 for name, _ in scene.receivers.items()}
-        self.crater = None
+        self.crater = None          # CraterDiagnostics, with a pounder
+        self.mesh_quality = None    # the far-field mesh's MeshQuality
+        self.band_report = None     # the band calibration's CalibrationReport
         # stages and diagnostics that add to each history row (pounder, far field, crater)
         self.recorders = [st for st in plan.stages if hasattr(st, "record")]
-
-    def summary_lines(self):
-        """What `crater check` prints above the plan."""
-        from .build import summary_lines
-        return summary_lines(self)
 
     # ------------------------------------------------------------------ one step
     def step(self):
@@ -112,7 +107,7 @@ class Simulation:
         pe = -float(np.sum(m_g[:, None] * (x_half - self.x0) * ctx.gravity[:dim]))
         mom = np.zeros(3)
         mom[:dim] = (m[:, None] * v).sum(axis=0)
-        impulse = ctx.impulse_external + self.total_mass * ctx.gravity * self._kick_time()
+        impulse = ctx.impulse_external + self.total_mass * ctx.gravity * ctx.kick_time
         row = {
             "time": ctx.time, "step": ctx.step, "dt": ctx.dt,
             "kinetic_energy": 0.5 * float(np.sum(m * np.sum(v * v, axis=1))),
@@ -135,11 +130,6 @@ class Simulation:
         self.budget.record(row, float(np.sum(m * np.linalg.norm(v, axis=1))))
         self.history.append(row)
         return row
-
-    def _kick_time(self):
-        # velocities sit half a step behind positions: the gravity impulse in them is
-        # M g (t - dt/2) once a step has run
-        return self.ctx.time - 0.5 * self.ctx.dt_prev if self.ctx.step else 0.0
 
     def update_ppv(self):
         """Peak particle velocity at each receiver, every step."""

@@ -1,10 +1,9 @@
 """Material records resolved from a scene's [materials.NAME] tables (SI units)."""
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from .scene import SceneError
+from core.elasticity import p_wave_modulus, poisson_ratio
 
 
 @dataclass(frozen=True)
@@ -16,12 +15,11 @@ class Elastic:
 
     @property
     def p_wave_modulus(self):
-        return self.bulk_modulus + 4.0 / 3.0 * self.shear_modulus
+        return p_wave_modulus(self.bulk_modulus, self.shear_modulus)
 
     @property
     def poisson_ratio(self):
-        k, g = self.bulk_modulus, self.shear_modulus
-        return (3 * k - 2 * g) / (2 * (3 * k + g))
+        return poisson_ratio(self.bulk_modulus, self.shear_modulus)
 
     def density_at_pressure(self, p):
         """rho with p = K ln(rho/rho0) [kg/m^3]."""
@@ -48,15 +46,11 @@ class SoilAndFoam:
 
     @property
     def p_wave_modulus(self):
-        return self.unloading_bulk_modulus + 4.0 / 3.0 * self.shear_modulus
+        return p_wave_modulus(self.unloading_bulk_modulus, self.shear_modulus)
 
     @property
     def poisson_ratio(self):
-        k, g = self.unloading_bulk_modulus, self.shear_modulus
-        return (3 * k - 2 * g) / (2 * (3 * k + g))
-
-    def pressure_on_curve(self, eps):
-        return np.interp(eps, self.curve_volumetric_strain, self.curve_pressure)
+        return poisson_ratio(self.unloading_bulk_modulus, self.shear_modulus)
 
     def strain_on_curve(self, p):
         """Inverse of the loading curve (linear extrapolation past its end)."""
@@ -95,48 +89,31 @@ class Tait:
 
 
 def resolve_material(name, t):
-    """The material record of table t ([materials.name]) or SceneError."""
-    where = f"materials.{name}"
+    """The material record of a validated table t ([materials.name])."""
     if t.model == "elastic":
-        if "shear_modulus" in t and "bulk_modulus" in t:
+        if t.shear_modulus is not None and t.bulk_modulus is not None:
             g, k = t.shear_modulus, t.bulk_modulus
-        elif "youngs_modulus" in t and "poisson_ratio" in t:
+        else:
             e, nu = t.youngs_modulus, t.poisson_ratio
             g, k = e / (2 * (1 + nu)), e / (3 * (1 - 2 * nu))
-        else:
-            raise SceneError(f"{where}: elastic needs youngs_modulus and poisson_ratio, "
-                             "or shear_modulus and bulk_modulus")
         return Elastic(name, t.density, g, k)
     if t.model == "tait":
-        if "sound_speed" not in t:
-            raise SceneError(f"{where}.sound_speed: required for model tait")
         return Tait(name, t.density, t.sound_speed, t.exponent)
-    # soil_and_foam
-    from sph.soil_and_foam import check_loading_curve, drucker_prager_a0_a1, drucker_prager_a2
-    for key in ("shear_modulus", "unloading_bulk_modulus"):
-        if key not in t:
-            raise SceneError(f"{where}.{key}: required for model soil_and_foam")
+    from sph.soil_and_foam import drucker_prager_a0_a1, drucker_prager_a2
     a0, a1, a2 = t.a0, t.a1, t.a2
-    if "friction_angle" in t:
-        if any(t.get(k) for k in ("a0", "a1", "a2")):
-            raise SceneError(f"{where}: give friction_angle (and cohesion) or a0, a1, a2, not both")
+    if t.friction_angle is not None:
         a2 = drucker_prager_a2(t.friction_angle)
-        a0, a1 = drucker_prager_a0_a1(t.get("cohesion", 0.0), t.friction_angle)
+        a0, a1 = drucker_prager_a0_a1(t.cohesion or 0.0, t.friction_angle)
     ku = t.unloading_bulk_modulus
-    if "volumetric_strain" in t or "pressure" in t:
-        if "volumetric_strain" not in t or "pressure" not in t:
-            raise SceneError(f"{where}: the loading curve needs both volumetric_strain and pressure")
+    if t.volumetric_strain is not None:
         eps = np.array(t.volumetric_strain, dtype=float)
         pr = np.array(t.pressure, dtype=float)
-        try:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                check_loading_curve(eps, pr, ku)
-            for w in caught:
-                warnings.warn(f"{where}.pressure: {w.message}", stacklevel=2)
-        except ValueError as err:
-            raise SceneError(f"{where}.pressure: {err}") from None
     else:   # no curve given: loading along the unloading bulk modulus (no hysteresis)
         eps = np.array([0.0, 1.0])
         pr = np.array([0.0, ku])
     return SoilAndFoam(name, t.density, t.shear_modulus, ku, a0, a1, a2, t.tensile_cutoff, eps, pr)
+
+
+def resolve_materials(scene):
+    """{name: material record} of the scene's [materials] (validated)."""
+    return {name: resolve_material(name, t) for name, t in scene.materials.items()}

@@ -153,7 +153,7 @@ def plot_energy(rows, path):
         if np.any(y != 0):
             ax.plot(t, y, label=label, lw=2.2 if key == "total_energy" else 1.2)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("energy [J]" )
+    ax.set_ylabel("energy [J]")
     ax.set_title("Energy budget")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -238,8 +238,10 @@ def plot_von_mises_section(sim, path, far_field=None):
     sc = ax.scatter(xs, zs, c=vs / 1e3, s=size, cmap="jet", marker="s", linewidths=0,
                     vmin=0.0, vmax=vmax or None)
     fig.colorbar(sc, ax=ax, label="von Mises stress [kPa]")
-    pounder = next((st.pounder for st in sim.plan.stages if st.name == "PounderMotion"), None)
-    if pounder is not None:
+    from .impactor import PounderMotion
+    motion = sim.plan.first(PounderMotion)
+    if motion is not None:
+        pounder = motion.pounder
         zb, h, rb, rt = pounder.z_bottom, pounder.height, pounder.bottom_radius, pounder.top_radius
         ax.plot([0, rb, rt, 0], [zb, zb, zb + h, zb + h], "k-", lw=1.5)
     ax.set_aspect("equal")

@@ -6,10 +6,15 @@ names the key. `units = "mm-s-tonne"` (LS-DYNA's, the paper's Table 1) converts 
 by the unit its key declares. `--set a.b=value` overrides any key before validation; list
 entries are addressed by index (`bodies.0.velocity=[0, -1]`).
 """
+import dataclasses
 import difflib
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
+
+from core.errors import SceneError
 
 # unit kind -> factor to SI for a scene in mm-s-tonne (length mm, time s, mass tonne)
 MM_S_TONNE = {
@@ -21,13 +26,9 @@ MM_S_TONNE = {
 UNIT_SYSTEMS = ("SI", "mm-s-tonne")
 
 
-class SceneError(ValueError):
-    """A scene is invalid; the message is one line naming the key and the problem."""
-
-
 @dataclass(frozen=True)
 class Key:
-    kind: type                 # float, int, str, bool, list (vector), "curve"
+    kind: type                 # float, int, str, bool, list (vector), NAMES (list of strings)
     default: object = None     # None: optional; REQUIRED: must be given
     unit: str = "none"
     check: object = None       # callable(value) -> error text or None
@@ -54,6 +55,7 @@ def poisson(v):
 
 
 VEC = list
+NAMES = "names"   # a list of strings, each one of choices
 MATERIAL_KEYS = {
     "model": Key(str, REQUIRED, choices=("elastic", "soil_and_foam", "tait")),
     "density": Key(float, REQUIRED, "density", positive),
@@ -65,7 +67,8 @@ MATERIAL_KEYS = {
     "a0": Key(float, 0.0, "stress2", non_negative),
     "a1": Key(float, 0.0, "stress", None),
     "a2": Key(float, 0.0, "none", non_negative),
-    "friction_angle": Key(float, None, "none", lambda v: None if 0 <= v < 90 else "must be in [0, 90) degrees"),
+    "friction_angle": Key(float, None, "none",
+                          lambda v: None if 0 <= v < 90 else "must be in [0, 90) degrees"),
     "cohesion": Key(float, None, "stress", non_negative),
     "tensile_cutoff": Key(float, 0.0, "stress", non_negative),
     "volumetric_strain": Key(list, None, "none"),
@@ -148,7 +151,7 @@ SCHEMA = {
     },
     "receivers": ("points", None),
     "far_field": {
-        "mesh": Key(str, "crater", choices=("crater", "lamb", "file")),
+        "mesh": Key(str, "crater", choices=("crater", "lamb", "bar", "file")),
         "mesh_file": Key(str, None),
         "material": Key(str, REQUIRED),
         "element_size": Key(float, REQUIRED, "length", positive),
@@ -157,6 +160,11 @@ SCHEMA = {
         "absorbing": Key(bool, True),
         "gravity_preload": Key(bool, True),
         "half_width": Key(float, 8.0, "length", positive),
+        "length": Key(float, None, "length", positive),   # bar: x in [0, length]
+        "width": Key(float, None, "length", positive),    # bar: y in [0, width]
+        # groups with rollers (u = 0 normal to them); default: the mesh's symmetry planes
+        "rollers": Key(NAMES, None, choices=("symmetry_x0", "symmetry_y0", "sides")),
+        "cfl_safety": Key(float, None, "none", positive),   # on the element CFL step
         "depth": Key(float, 6.0, "length", positive),
         "radius": Key(float, 4.8, "length", positive),
         "height": Key(float, 6.8, "length", positive),
@@ -192,42 +200,39 @@ OPTIONAL_SECTIONS = {"initial_stress", "artificial_stress", "lennard_jones", "im
                      "far_field", "load", "sph"}
 
 
-class Frozen:
-    """An immutable record of validated values (attribute access; `in`; `get`)."""
+def _plain(value):
+    """A record, a mapping of records or a tuple as plain dicts and lists (None left out)."""
+    if dataclasses.is_dataclass(value):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)
+                if getattr(value, f.name) is not None}
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
 
-    def __init__(self, values):
-        object.__setattr__(self, "_values", dict(values))
 
-    def __getattr__(self, name):
-        try:
-            return self._values[name]
-        except KeyError:
-            raise AttributeError(name) from None
+COLLECTION_RECORDS = {"materials": "Material", "bodies": "Body", "boundaries": "Boundary",
+                      "supports": "Support"}
 
-    def __setattr__(self, name, value):
-        raise AttributeError("a Scene is frozen")
 
-    def __contains__(self, name):
-        return self._values.get(name) is not None
+def _record_types(spec, name, out):
+    """{id(table spec): frozen dataclass} for every table of SCHEMA, the fields its keys in
+    SCHEMA's order, so that a scene's parts are typed records (a misspelt attribute or an
+    assignment is an error; an optional value that is absent is None). Named after the
+    path: [sph.artificial_viscosity] -> SphArtificialViscosity, [[bodies]] -> Body."""
+    for key, sub in spec.items():
+        if isinstance(sub, dict):
+            _record_types(sub, name + "".join(w.capitalize() for w in key.split("_")), out)
+        elif isinstance(sub, tuple) and isinstance(sub[1], dict):   # table_of, list_of
+            _record_types(sub[1], COLLECTION_RECORDS[key], out)
+    out[id(spec)] = dataclasses.make_dataclass(
+        name or "Scene", list(spec), frozen=True, slots=True,
+        namespace={"to_dict": _plain, "__doc__": f"Validated [{name or 'scene'}] values (SI)."})
+    return out
 
-    def get(self, name, default=None):
-        v = self._values.get(name)
-        return default if v is None else v
 
-    def items(self):
-        return self._values.items()
-
-    def to_dict(self):
-        def plain(v):
-            if isinstance(v, Frozen):
-                return v.to_dict()
-            if isinstance(v, (list, tuple)):
-                return [plain(x) for x in v]
-            return v
-        return {k: plain(v) for k, v in self._values.items() if v is not None}
-
-    def __repr__(self):
-        return f"Frozen({self.to_dict()!r})"
+RECORDS = _record_types(SCHEMA, "", {})
 
 
 def _nearest(name, options):
@@ -264,6 +269,14 @@ def _coerce(path, key, value, factor):
         if key.check and (msg := key.check(value)):
             raise SceneError(f"{path}: {msg} (got {value})")
         return value * factor
+    if key.kind == NAMES:
+        if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+            raise SceneError(f"{path}: expected a list of names, got {value!r}")
+        for x in value:
+            if x not in key.choices:
+                raise SceneError(f"{path}: '{x}' is not one of {', '.join(key.choices)}"
+                                 f"{_nearest(x, key.choices)}")
+        return tuple(value)
     if key.kind is list:
         if not isinstance(value, list) or not all(
                 isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
@@ -303,17 +316,18 @@ def _validate_table(path, table, spec, units):
             continue
         factor = MM_S_TONNE[key.unit] if units == "mm-s-tonne" else 1.0
         out[name] = _coerce(where, key, table[name], factor)
-    return Frozen(out)
+    return RECORDS[id(spec)](**out)
 
 
 def _validate_collection(path, key, value, units):
     form, spec = key
     if form == "table_of":
         if value is None:
-            return Frozen({})
+            return MappingProxyType({})
         if not isinstance(value, dict):
             raise SceneError(f"{path}: expected tables [{path}.NAME]")
-        return Frozen({n: _validate_table(f"{path}.{n}", t, spec, units) for n, t in value.items()})
+        return MappingProxyType({n: _validate_table(f"{path}.{n}", t, spec, units)
+                                 for n, t in value.items()})
     if form == "list_of":
         if value is None:
             return ()
@@ -322,12 +336,12 @@ def _validate_collection(path, key, value, units):
         return tuple(_validate_table(f"{path}.{i}", t, spec, units) for i, t in enumerate(value))
     if form == "points":
         if value is None:
-            return Frozen({})
+            return MappingProxyType({})
         if not isinstance(value, dict):
             raise SceneError(f"{path}: expected NAME = [x, y(, z)] entries")
         factor = MM_S_TONNE["length"] if units == "mm-s-tonne" else 1.0
-        return Frozen({n: _coerce(f"{path}.{n}", Key(list, unit="length"), p, factor)
-                       for n, p in value.items()})
+        return MappingProxyType({n: _coerce(f"{path}.{n}", Key(list, unit="length"), p, factor)
+                                 for n, p in value.items()})
     raise AssertionError(form)
 
 
@@ -384,8 +398,8 @@ def validate_scene(raw):
     if units not in UNIT_SYSTEMS:
         raise SceneError(f"units: '{units}' is not one of {', '.join(UNIT_SYSTEMS)}")
     scene = _validate_table("", raw, SCHEMA, units)
-    from .checks import check_scene   # cross-key checks (materials, geometry)
-    check_scene(scene)
+    from .validate import validate   # what keys say together (materials, geometry)
+    validate(scene)
     return scene
 
 

@@ -3,7 +3,8 @@
 dolfinx partitions the cells; each rank gets its cells plus one ghost layer. Facet groups
 become one MeshTags per name (so a facet may belong to several groups); node groups are kept
 as original input indices (the record's node order), which is also the global node id that
-the solver reports on any number of ranks.
+the solver reports on any number of ranks. ``run_on_root`` runs the rank-0 preparation of
+the record so that its error reaches every rank.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import ufl
 from dolfinx import cpp as _cpp
 from dolfinx import mesh as dmesh
 
+from core.errors import InputError
 from meshes.record import MeshRecord
 
 
@@ -36,6 +38,25 @@ class DistributedMesh:
     facet_tags: Mapping[str, object]
     node_groups: Mapping[str, np.ndarray]
     cell_groups: tuple[str, ...]
+
+
+def run_on_root(comm, fn, root: int = 0):
+    """fn() on ``root``, its result returned there (None elsewhere); an error is raised on
+    every rank (no rank is left waiting): the project's input errors with their own type,
+    anything else as RuntimeError with its message."""
+    err, out, exc0 = None, None, None
+    if comm.rank == root:
+        try:
+            out = fn()
+        except Exception as exc:  # noqa: BLE001 - re-raised below, on all ranks
+            exc0 = exc
+            err = (type(exc) if isinstance(exc, InputError) else RuntimeError, str(exc))
+    err = comm.bcast(err, root=root)
+    if exc0 is not None:
+        raise exc0
+    if err is not None:
+        raise err[0](err[1])
+    return out
 
 
 def build_distributed_mesh(record: MeshRecord | None, comm, root: int = 0,

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fem.errors import MaterialError
+from core.errors import MaterialError
 
 
 def _finite_positive(name: str, value) -> float:

@@ -3,8 +3,8 @@
 Knows nothing of the solvers (no fem, sph or coupling imports).
 """
 
+from core.errors import MeshError
 from meshes.crater import build_crater_mesh
-from meshes.errors import MeshError
 from meshes.io import read_mesh, write_mesh
 from meshes.quality import check_mesh, compute_quality
 from meshes.record import BAR_GROUPS, CRATER_GROUPS, LAMB_GROUPS, Group, MeshQuality, MeshRecord

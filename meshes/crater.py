@@ -19,13 +19,14 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from meshes.errors import MeshError
+from core.errors import MeshError
 from meshes.gmsh_model import extract_record, gmsh_session
 from meshes.quality import check_mesh, compute_quality
-from meshes.record import CRATER_GROUPS, MeshRecord
+from meshes.record import CRATER_GROUPS, Group, MeshRecord
 
-_TAGS = {"far_field": 1, "interface": 2, "symmetry_x0": 3, "symmetry_y0": 4,
-         "ground_surface": 5, "outer_boundary": 6}
+#: gmsh physical tags of the crater mesh's groups.
+_TAGS = {Group.FAR_FIELD: 1, Group.INTERFACE: 2, Group.SYMMETRY_X0: 3, Group.SYMMETRY_Y0: 4,
+         Group.GROUND_SURFACE: 5, Group.OUTER_BOUNDARY: 6}
 
 
 def _positive(**kw) -> None:
@@ -88,35 +89,35 @@ def finish_mesh(model, dim: int, path, required, algorithm3d: int = 1) -> MeshRe
     return rec
 
 
-def _classify_3d(model, R, H, r, d, tol) -> dict[str, list[int]]:
-    out = {k: [] for k in _TAGS if k != "far_field"}
+def _classify_3d(model, R, H, r, d, tol) -> dict[Group, list[int]]:
+    out = {k: [] for k in _TAGS if k != Group.FAR_FIELD}
     for _, s in model.getEntities(2):
         x0, y0, z0, x1, y1, z1 = model.getBoundingBox(2, s)
         if abs(x0) < tol and abs(x1) < tol:
-            out["symmetry_x0"].append(s)
+            out[Group.SYMMETRY_X0].append(s)
         elif abs(y0) < tol and abs(y1) < tol:
-            out["symmetry_y0"].append(s)
+            out[Group.SYMMETRY_Y0].append(s)
         elif abs(z0) < tol and abs(z1) < tol:
-            out["ground_surface"].append(s)
+            out[Group.GROUND_SURFACE].append(s)
         elif x1 <= r + tol and y1 <= r + tol and z0 >= -d - tol:
-            out["interface"].append(s)
+            out[Group.INTERFACE].append(s)
         else:
-            out["outer_boundary"].append(s)
+            out[Group.OUTER_BOUNDARY].append(s)
     return out
 
 
-def _classify_2d(model, R, H, r, d, tol) -> dict[str, list[int]]:
-    out = {k: [] for k in _TAGS if k not in ("far_field", "symmetry_y0")}
+def _classify_2d(model, R, H, r, d, tol) -> dict[Group, list[int]]:
+    out = {k: [] for k in _TAGS if k not in (Group.FAR_FIELD, Group.SYMMETRY_Y0)}
     for _, c in model.getEntities(1):
         x0, y0, _, x1, y1, _ = model.getBoundingBox(1, c)
         if abs(x0) < tol and abs(x1) < tol:
-            out["symmetry_x0"].append(c)
+            out[Group.SYMMETRY_X0].append(c)
         elif abs(y0) < tol and abs(y1) < tol:
-            out["ground_surface"].append(c)
+            out[Group.GROUND_SURFACE].append(c)
         elif x1 <= r + tol and y0 >= -d - tol:
-            out["interface"].append(c)
+            out[Group.INTERFACE].append(c)
         else:
-            out["outer_boundary"].append(c)
+            out[Group.OUTER_BOUNDARY].append(c)
     return out
 
 
@@ -187,13 +188,13 @@ def build_crater_mesh(dim: int = 3, radius: float = 4.8, height: float = 6.8,
         out, _ = occ.cut([(dim, outer)], [(dim, inner)])
         occ.synchronize()
         parts = (_classify_3d if dim == 3 else _classify_2d)(model, R, H, r, d, tol)
-        model.addPhysicalGroup(dim, [t for _, t in out], _TAGS["far_field"])
-        model.setPhysicalName(dim, _TAGS["far_field"], "far_field")
+        model.addPhysicalGroup(dim, [t for _, t in out], _TAGS[Group.FAR_FIELD])
+        model.setPhysicalName(dim, _TAGS[Group.FAR_FIELD], Group.FAR_FIELD)
         for name, ents in parts.items():
             if not ents:
                 raise MeshError(f"geometry produced no '{name}' boundary")
             model.addPhysicalGroup(dim - 1, ents, _TAGS[name])
             model.setPhysicalName(dim - 1, _TAGS[name], name)
-        add_size_field(model, dim - 1, parts["interface"], interface_size, outer_size,
+        add_size_field(model, dim - 1, parts[Group.INTERFACE], interface_size, outer_size,
                        size_growth, extent=max(r, d) * (math.pi / 2 if dim == 3 else 1.0))
         return finish_mesh(model, dim, path, CRATER_GROUPS[dim], algorithm3d)

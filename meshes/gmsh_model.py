@@ -11,7 +11,7 @@ from typing import Iterator
 
 import numpy as np
 
-from meshes.errors import MeshError
+from core.errors import MeshError
 from meshes.record import MeshRecord
 
 # gmsh element type -> (topological dimension, nodes) for the linear simplices we accept.

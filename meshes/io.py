@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from meshes.errors import MeshError
+from core.errors import MeshError
 from meshes.gmsh_model import extract_record, gmsh_session
 from meshes.quality import _facet_keys, check_mesh, compute_quality
-from meshes.record import MeshRecord
+from meshes.record import Group, MeshRecord
 
 _CELL = {2: "triangle", 3: "tetra"}
 _FACET = {2: "line", 3: "triangle"}
@@ -109,7 +109,7 @@ def _read_meshio(path: Path, dim: int | None) -> MeshRecord:
                     add(ng, k, data[f].ravel())
     cells = np.concatenate(cells_l)
     if not cg:
-        cg = {"far_field": [np.arange(cells.shape[0])]}
+        cg = {Group.FAR_FIELD.value: [np.arange(cells.shape[0])]}
     used = np.unique(cells)
     renum = -np.ones(pts.shape[0], dtype=np.int64)
     renum[used] = np.arange(used.size)
@@ -142,7 +142,7 @@ def write_mesh(record: MeshRecord, path: str | Path) -> Path:
     if suffix == ".msh":
         blocks, phys, geom, field = [], [], [], {}
         tag = 0
-        cg = dict(record.cell_groups) or {"far_field": np.arange(record.cells.shape[0])}
+        cg = dict(record.cell_groups) or {Group.FAR_FIELD.value: np.arange(record.cells.shape[0])}
         groups = ([(k, dim, record.cells[v]) for k, v in cg.items()]
                   + [(k, dim - 1, v) for k, v in record.facet_groups.items()]
                   + [(k, 0, v.reshape(-1, 1)) for k, v in record.node_groups.items()])

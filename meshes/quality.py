@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from meshes.errors import MeshError
-from meshes.record import MeshQuality, MeshRecord
+from core.errors import MeshError
+from meshes.record import Group, MeshQuality, MeshRecord
 
 #: Cells with mean-ratio quality below this are degenerate (zero measure to round-off).
 DEGENERATE_QUALITY = 1e-6
@@ -100,8 +100,8 @@ def compute_quality(record: MeshRecord) -> MeshQuality:
     sizes.update({k: int(len(v)) for k, v in record.facet_groups.items()})
     sizes.update({k: int(len(v)) for k, v in record.node_groups.items()})
     imin = imean = imax = float("nan")
-    if "interface" in record.facet_groups and len(record.facet_groups["interface"]):
-        f = record.facet_groups["interface"]
+    if Group.INTERFACE in record.facet_groups and len(record.facet_groups[Group.INTERFACE]):
+        f = record.facet_groups[Group.INTERFACE]
         if dim == 2:
             le = np.linalg.norm(pts[f[:, 1]] - pts[f[:, 0]], axis=1)
         else:

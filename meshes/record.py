@@ -22,11 +22,14 @@ from typing import Mapping
 
 import numpy as np
 
-from meshes.errors import MeshError
+from core.errors import MeshError
 
 
-class Group(str, enum.Enum):
-    """Physical-group names that the solvers look up."""
+class Group(enum.StrEnum):
+    """Physical-group names that the solvers look up.
+
+    A str: a member equals (and hashes as) its name and formats as it (f-strings, str(),
+    gmsh's physical names), so records and dicts keyed by plain names work with it."""
 
     FAR_FIELD = "far_field"
     INTERFACE = "interface"
@@ -42,16 +45,18 @@ class Group(str, enum.Enum):
 
 #: Groups that a crater far-field mesh must carry, by dimension.
 CRATER_GROUPS: Mapping[int, tuple[str, ...]] = {
-    2: ("far_field", "interface", "symmetry_x0", "ground_surface", "outer_boundary"),
-    3: ("far_field", "interface", "symmetry_x0", "symmetry_y0", "ground_surface",
-        "outer_boundary"),
+    2: (Group.FAR_FIELD, Group.INTERFACE, Group.SYMMETRY_X0, Group.GROUND_SURFACE,
+        Group.OUTER_BOUNDARY),
+    3: (Group.FAR_FIELD, Group.INTERFACE, Group.SYMMETRY_X0, Group.SYMMETRY_Y0,
+        Group.GROUND_SURFACE, Group.OUTER_BOUNDARY),
 }
 
 #: Groups of the Lamb half-space mesh (``load`` is a node or facet group).
-LAMB_GROUPS: tuple[str, ...] = ("far_field", "load", "ground_surface", "outer_boundary")
+LAMB_GROUPS: tuple[str, ...] = (Group.FAR_FIELD, Group.LOAD, Group.GROUND_SURFACE,
+                                Group.OUTER_BOUNDARY)
 
 #: Groups of the 1-D bar (2-D strip) mesh.
-BAR_GROUPS: tuple[str, ...] = ("far_field", "left_end", "right_end", "sides")
+BAR_GROUPS: tuple[str, ...] = (Group.FAR_FIELD, Group.LEFT_END, Group.RIGHT_END, Group.SIDES)
 
 
 @dataclass(frozen=True)

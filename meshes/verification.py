@@ -12,9 +12,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from meshes.crater import _positive, add_size_field, finish_mesh
-from meshes.errors import MeshError
+from core.errors import MeshError
 from meshes.gmsh_model import gmsh_session
-from meshes.record import BAR_GROUPS, LAMB_GROUPS, MeshRecord
+from meshes.record import BAR_GROUPS, LAMB_GROUPS, Group, MeshRecord
 
 
 def _name(model, dim: int, ents: list[int], tag: int, name: str) -> None:
@@ -75,26 +75,26 @@ def build_lamb_mesh(half_width: float = 10.0, depth: float = 8.0, size: float = 
                 sym.append(c)
             else:
                 outer_b.append(c)
-        _name(model, 2, surf, 1, "far_field")
-        _name(model, 1, ground + load, 5, "ground_surface")
-        _name(model, 1, outer_b, 6, "outer_boundary")
+        _name(model, 2, surf, 1, Group.FAR_FIELD)
+        _name(model, 1, ground + load, 5, Group.GROUND_SURFACE)
+        _name(model, 1, outer_b, 6, Group.OUTER_BOUNDARY)
         if symmetric:
-            _name(model, 1, sym, 3, "symmetry_x0")
+            _name(model, 1, sym, 3, Group.SYMMETRY_X0)
         if a > 0:
-            _name(model, 1, load, 7, "load")
+            _name(model, 1, load, 7, Group.LOAD)
         else:
             origin = [p for _, p in model.getEntities(0)
                       if max(abs(v) for v in model.getValue(0, p, [])) < tol]
             if len(origin) != 1:
                 raise MeshError("could not place the load point at the origin")
-            _name(model, 0, origin, 7, "load")
+            _name(model, 0, origin, 7, Group.LOAD)
         if outer > size:
             add_size_field(model, 1, ground + load, size, outer, size_growth, extent=W)
         else:
             import gmsh
             gmsh.option.setNumber("Mesh.MeshSizeMin", size)
             gmsh.option.setNumber("Mesh.MeshSizeMax", size)
-        required = LAMB_GROUPS + (("symmetry_x0",) if symmetric else ())
+        required = LAMB_GROUPS + ((Group.SYMMETRY_X0,) if symmetric else ())
         return finish_mesh(model, 2, path, required)
 
 
@@ -135,8 +135,8 @@ def build_bar_mesh(length: float = 20.0, width: float = 0.5, size: float = 0.05,
             import gmsh
             gmsh.option.setNumber("Mesh.MeshSizeMin", size)
             gmsh.option.setNumber("Mesh.MeshSizeMax", size)
-        _name(model, 2, [rect], 1, "far_field")
-        _name(model, 1, left, 8, "left_end")
-        _name(model, 1, right, 9, "right_end")
-        _name(model, 1, sides, 10, "sides")
+        _name(model, 2, [rect], 1, Group.FAR_FIELD)
+        _name(model, 1, left, 8, Group.LEFT_END)
+        _name(model, 1, right, 9, Group.RIGHT_END)
+        _name(model, 1, sides, 10, Group.SIDES)
         return finish_mesh(model, 2, path, BAR_GROUPS)

@@ -4,7 +4,8 @@
   gives the corner ghosts) within the kernel support of the plane is reflected across it.
   A ghost has the density, pressure, mass and smoothing length of its source, the reflected
   velocity Q v and stress Q s Q (Q = I - 2 n n^T) at a symmetry plane (free slip), or the
-  velocity -v and the stress s at a no-slip wall (which then takes shear). The real particles then have a full support at the plane.
+  velocity -v and the stress s at a no-slip wall (which then takes shear). The real particles
+  then have a full support at the plane.
 - Lennard-Jones repulsion (Monaghan 1994): an acceleration along the wall normal
   a = D [(r0/r)^p1 - (r0/r)^p2] / r for r < r0, stopping particles that approach a wall.
 Both are walls at rest; their forces on the particles are external and recorded as such.
@@ -121,8 +122,8 @@ def refresh_mirror_ghosts(n_real, n_ghost, source, stress_map, velocity_map,
             for b in range(3):
                 acc = 0.0
                 for k in range(3):
-                    for l in range(3):
-                        acc += q[a, k] * inout_s[i, k, l] * q[b, l]
+                    for m in range(3):
+                        acc += q[a, k] * inout_s[i, k, m] * q[b, m]
                 inout_s[t, a, b] = acc
 
 

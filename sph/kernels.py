@@ -41,7 +41,9 @@ def _normalisation_constant(kernel, dim):
     if kernel == CUBIC_SPLINE:
         return 2.0 / 3.0 if dim == 1 else (10.0 / (7.0 * math.pi) if dim == 2 else 1.0 / math.pi)
     if kernel == GAUSSIAN:
-        return 1.0 / math.sqrt(math.pi) if dim == 1 else (1.0 / math.pi if dim == 2 else 1.0 / (math.pi * math.sqrt(math.pi)))
+        if dim == 1:
+            return 1.0 / math.sqrt(math.pi)
+        return 1.0 / math.pi if dim == 2 else 1.0 / (math.pi * math.sqrt(math.pi))
     return 5.0 / 8.0 if dim == 1 else (7.0 / (4.0 * math.pi) if dim == 2 else 21.0 / (16.0 * math.pi))
 
 

@@ -1,57 +1,18 @@
 """The SPH stages: each does one physical thing to the particles, once per step.
 
-A stage is called as stage(ctx) with a StepContext; it names its phase and the fields it
-reads and writes, so that the plan (coupling/plan.py) can order the stages and check that
-every field is written before it is read. A scene gets exactly the stages it needs.
-
-Phases, in the order a step runs them:
-    neighbours -> state -> timestep -> rates -> to_fe -> fe_step -> to_sph -> integrate
-See sph/integrate.py for the time-centering of each phase.
+The stage machinery (Stage, StepContext, the phases, the field registry) is core's
+(core/stages.py, core/fields.py); the effects of coupling/effects.py choose which of
+these stages a scene gets. See sph/integrate.py for the time-centring of each phase.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from . import boundaries, integrate, kernels, neighbours, rates, stress
+from core.elasticity import p_wave_modulus
+from core.stages import Stage
 
-PHASES = ("neighbours", "state", "timestep", "rates", "to_fe", "fe_step", "to_sph", "integrate")
-
-
-@dataclass
-class StepContext:
-    """What the stages of one run share: the particles, the step sizes and the budgets.
-
-    dt_prev [s] the last step (0 before the first), dt [s] this step, dt_kick [s] the
-    leap-frog kick interval; impulse_external (3,) [N s] and work_external [J] of walls and
-    supports (not gravity, which is a potential: see potential_energy).
-    """
-    particles: object
-    time: float = 0.0
-    step: int = 0
-    dt_prev: float = 0.0
-    dt: float = 0.0
-    dt_kick: float = 0.0
-    dt_limits: dict = field(default_factory=dict)
-    rebuild_neighbours: bool = True
-    impulse_external: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    work_external: float = 0.0
-    gravity: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    stats: dict = field(default_factory=dict)
-
-
-class Stage:
-    phase = ""
-    reads = ()
-    writes = ()
-
-    @property
-    def name(self):
-        return type(self).__name__
-
-    def describe(self):
-        """One line for `crater check`."""
-        return self.name
+from . import boundaries, integrate, neighbours, rates, stress
 
 
 # ---------------------------------------------------------------- neighbours
@@ -262,8 +223,8 @@ class ElasticStress(Stage):
         stress.update_stress_elastic(self.index, ctx.dt_prev, ps.velocity_gradient, ps.rho,
                                      self.reference_density, self.shear_modulus,
                                      self.bulk_modulus, ps.s, ps.p)
-        integrate.compute_sound_speed(self.index, self.bulk_modulus + 4.0 / 3.0 * self.shear_modulus,
-                                      ps.rho, ps.c)
+        integrate.compute_sound_speed(self.index, p_wave_modulus(self.bulk_modulus,
+                                                                 self.shear_modulus), ps.rho, ps.c)
 
 
 @dataclass
@@ -366,7 +327,8 @@ class LennardJonesWalls(Stage):
     writes = ("dv_dt", "dv_dt_external")
 
     def describe(self):
-        return f"LennardJonesWalls: {len(self.plane_point)} walls, r0={self.r0:g} m, D={self.strength:g} m^2/s^2"
+        return (f"LennardJonesWalls: {len(self.plane_point)} walls, r0={self.r0:g} m, "
+                f"D={self.strength:g} m^2/s^2")
 
     def __call__(self, ctx):
         ps = ctx.particles
@@ -437,7 +399,8 @@ class SoilAndFoamStress(Stage):
     """LS-DYNA MAT_005 soil and foam (sph/soil_and_foam.py), paper eq. (19)-(20).
 
     material: a record with name, density (rho0), shear_modulus, unloading_bulk_modulus,
-    a0, a1, a2, tensile_cutoff, curve_volumetric_strain, curve_pressure (SI)."""
+    p_wave_modulus, a0, a1, a2, tensile_cutoff, curve_volumetric_strain, curve_pressure
+    (SI)."""
     material: object
     index: np.ndarray
     phase = "state"
@@ -458,5 +421,4 @@ class SoilAndFoamStress(Stage):
                                     m.a0, m.a1, m.a2, m.tensile_cutoff,
                                     m.curve_volumetric_strain, m.curve_pressure, ps.s, ps.p,
                                     eps_max)
-        integrate.compute_sound_speed(
-            self.index, m.unloading_bulk_modulus + 4.0 / 3.0 * m.shear_modulus, ps.rho, ps.c)
+        integrate.compute_sound_speed(self.index, m.p_wave_modulus, ps.rho, ps.c)

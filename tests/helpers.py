@@ -1,23 +1,19 @@
 """Shared by the tests: build and run scenes given as dictionaries."""
 import copy
 import math
-import os
 import subprocess
 import sys
 
-import numpy as np
 
 from coupling.build import build_simulation
 from coupling.scene import validate_scene
 
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
 def crater(*args, cwd):
-    """Run `python -m coupling *args` (the `crater` command) in cwd; CompletedProcess."""
+    """Run `python -m coupling *args` (the `crater` command) in cwd; CompletedProcess
+    (tests/conftest.py puts this checkout on the subprocess's path)."""
     return subprocess.run([sys.executable, "-m", "coupling", *args], cwd=cwd, capture_output=True,
-                          text=True, env={**os.environ, "PYTHONPATH": ROOT}, timeout=600)
+                          text=True, timeout=600)
 
 
 def crater_overrides(spacing=250.0):
@@ -62,7 +58,27 @@ def elastic_column(length, width, spacing, density=1000.0, youngs=1.0e7, poisson
                        **sph)
 
 
-def run_until(sim, t_end, every=None, probe=None):
+def band_column_scene(width, sph_start, sph_end, fe_length, rollers, subcycle=False,
+                      fe_safety=0.5, boundaries=None, spacing=0.02, density=2000.0,
+                      youngs=5.0e7, poisson=0.25):
+    """A 2-D strip along x: an elastic SPH body over [sph_start, sph_end] x [0, width] on
+    a bar far field [0, fe_length] x [0, width] of the same material, overlapping in a
+    transition band; no gravity, no dissipation (artificial viscosity off), the neighbour
+    list rebuilt every step. boundaries: the SPH side's (default: symmetry planes at
+    y = 0 and y = width, as rollers on the far field's sides)."""
+    if boundaries is None:
+        boundaries = [{"kind": "symmetry", "point": [0.0, 0.0], "normal": [0.0, 1.0]},
+                      {"kind": "symmetry", "point": [0.0, width], "normal": [0.0, -1.0]}]
+    raw = elastic_box([sph_start, 0.0], [sph_end, width], spacing, density, youngs, poisson,
+                      list(boundaries), neighbour_skin=0.0,
+                      artificial_viscosity={"alpha": 0.0, "beta": 0.0})
+    raw["far_field"] = {"mesh": "bar", "length": fe_length, "width": width, "material": "m",
+                        "element_size": spacing, "absorbing": False, "rollers": list(rollers),
+                        "cfl_safety": fe_safety, "subcycle": subcycle}
+    return raw
+
+
+def run_until(sim, t_end, probe=None):
     """Step sim to t_end; call probe(sim) after each step; returns the list of probe values."""
     out = []
     while sim.ctx.time < t_end:

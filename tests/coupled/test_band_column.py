@@ -10,8 +10,9 @@ energy (no dissipation: artificial viscosity off, free ends), also over repeated
 import numpy as np
 import pytest
 
-from coupling.transition import couple_far_field, coupled_simulation
-from tests.helpers import elastic_box, run_until, simulation
+from coupling.band import BandKinematics
+from sph.stages import DensityUpdate, ElasticStress
+from tests.helpers import band_column_scene, elastic_box, run_until, simulation
 
 DX = 0.02
 WIDTH = 4 * DX
@@ -24,28 +25,15 @@ RHO, E, NU = 2000.0, 5.0e7, 0.25
 
 
 def coupled_column(subcycle=False, fe_safety=0.5):
-    """The coupled column; subcycle: the far field takes substeps of its own stable step
-    (fe_safety times the CFL limit) within the SPH step."""
-    from fem.elastodynamics import FarFieldOptions
-    from fem.material import ElasticMaterial
-    import meshes
-    raw = elastic_box([SPH_START, 0.0], [L, WIDTH], DX, RHO, E, NU,
-                      [{"kind": "symmetry", "point": [0.0, 0.0], "normal": [0.0, 1.0]},
-                       {"kind": "symmetry", "point": [0.0, WIDTH], "normal": [0.0, -1.0]}],
-                      neighbour_skin=0.0, artificial_viscosity={"alpha": 0.0, "beta": 0.0})
-    sph_only = simulation(raw)
-    ps = sph_only.particles
-
-    def alpha(x):
-        return np.clip((L_FE - ZONE - x[:, 0]) / BAND, 0.0, 1.0)
-    rec = meshes.build_bar_mesh(length=L_FE, width=WIDTH, size=DX, structured=False)
-    mat = ElasticMaterial.from_young(RHO, E, NU)
-    ff, band, report = couple_far_field(
-        sph_only.ctx, sph_only.plan.stages, rec, mat,
-        FarFieldOptions(rollers=(("sides", 1),), absorbing=(), cfl_safety=fe_safety), alpha,
-        lambda x: x[:, 0] < L_FE, np.zeros(2), interface_groups=("right_end",))
-    sim = coupled_simulation(sph_only, ff, band, subcycle=subcycle)
-    return sim, ff, band, mat, report
+    """The coupled column, built from its scene as `crater run` builds one: a bar far field
+    (rollers on its sides, no dashpots) under the SPH column; subcycle: the far field takes
+    substeps of its own stable step (fe_safety times the CFL limit) within the SPH step.
+    Returns (simulation, far field, band, far-field material, calibration report)."""
+    sim = simulation(band_column_scene(WIDTH, SPH_START, L, L_FE, rollers=["sides"],
+                                       subcycle=subcycle, fe_safety=fe_safety, spacing=DX,
+                                       density=RHO, youngs=E, poisson=NU))
+    band = sim.plan.first(BandKinematics).band
+    return sim, sim.far_field, band, sim.far_field.material, sim.band_report
 
 
 def set_uniaxial_strain(sim, mat, strain):
@@ -86,7 +74,7 @@ def test_patch_uniform_stress_is_an_equilibrium(subcycle, fe_safety):
     sigma = np.diag([mat.p_wave_modulus * strain, mat.lame_lambda * strain])
     ff.set_initial_stress(lambda x: np.broadcast_to(sigma, (x.shape[0], 2, 2)))
     # stress update stays out: an equilibrium of the rates is the claim under test
-    sim.pre = [st for st in sim.pre if st.name not in ("ElasticStress", "DensityUpdate")]
+    sim.pre = [st for st in sim.pre if not isinstance(st, (ElasticStress, DensityUpdate))]
     for _ in range(5):
         sim.step()
     # the free ends (x = 0 and x = L) are not loaded: their disturbance has travelled
@@ -182,7 +170,6 @@ def test_pulse_crossing_ten_times_creates_no_energy(subcycle, fe_safety):
     """Energy conservation over ten crossings of the interface (the issue's test): total
     energy never above its initial value by more than 0.5%."""
     assert crossings_energy(10, subcycle, fe_safety) < 0.005
-
 
 
 def receiver_history(sim, displacement, t_end):

@@ -11,7 +11,7 @@ import copy
 import numpy as np
 import pytest
 
-from coupling.build import near_field_distance
+from coupling.band import near_field_distance
 from coupling.scene import validate_scene
 from tests.helpers import crater, run_until, simulation
 
@@ -73,7 +73,7 @@ def test_geostatic_section_stays_at_rest_across_the_interface(subcycle):
     assert sim.band_report.imbalance_after < 1e-10
     # the far field's section stress at the start is the geostatic prestress (von Mises of
     # the in-plane part), to the lumped projection's error rho g h
-    from coupling.build import default_k0
+    from coupling.geostatic import default_k0
     from coupling.outputs import far_field_section, von_mises_plane
     x, vm = far_field_section(sim)
     rho_g = 2350.0 * 9.81

@@ -13,12 +13,13 @@ import math
 import pytest
 
 from tests.coupled.test_coupled_section import SECTION
-from tests.helpers import ROOT, crater, crater_overrides, set_args, simulation
+from tests.helpers import crater, crater_overrides, set_args, simulation
+from coupling.impactor import PounderMotion
 
 
 def soil_and_pounder_energies(sim, first, last):
     """(energy the pounder lost, energy the soil gained) [J, per metre in 2-D]."""
-    pounder = next(st.pounder for st in sim.plan.stages if st.name == "PounderMotion")
+    pounder = sim.plan.first(PounderMotion).pounder
     g = -sim.scene.run.gravity[-1]
     pe_pounder = pounder.mass * g * (pounder.z_bottom - pounder.z_bottom0)
     lost = first["impactor_kinetic_energy"] - last["impactor_kinetic_energy"] - pe_pounder
@@ -44,12 +45,12 @@ def test_coupled_pounder_energy_enters_the_soil():
     assert rows[-1]["crater_depth"] > 0.1
 
 
-def test_crater_scene_at_test_resolution(tmp_path):
+def test_crater_scene_at_test_resolution(tmp_path, scene_path):
     """scenes/dr_crater.toml at 250 mm spacing to 0.1 s through `crater run`: it finishes,
     the crater depth is positive and finite, the budget closes within 2%, the receivers
     report peak velocities; `crater check` reports the 3-D band calibrated (a uniform
     stress an equilibrium to 1e-10 of the band force, from about 0.1)."""
-    args = [f"{ROOT}/scenes/dr_crater.toml",
+    args = [scene_path("dr_crater"),
             *set_args(crater_overrides(250.0) + ["run.end_time=0.1"])]
     r = crater("check", *args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -73,11 +74,11 @@ def test_crater_scene_at_test_resolution(tmp_path):
     ('far_field.material="steel"', "unknown material 'steel'"),
     ("far_field.element_size=400", "within a factor of two"),       # mesh vs spacing
 ])
-def test_crater_scene_bad_input_exits_2_with_one_line(tmp_path, override, words):
+def test_crater_scene_bad_input_exits_2_with_one_line(tmp_path, scene_path, override, words):
     """The issue's bad input on the crater scene: exit code 2, one line naming the
     problem, nothing written."""
     out = tmp_path / "never"
-    r = crater("run", f"{ROOT}/scenes/dr_crater.toml", "-o", str(out), "--set", override,
+    r = crater("run", scene_path("dr_crater"), "-o", str(out), "--set", override,
                cwd=tmp_path)
     assert r.returncode == 2, r.stderr[-2000:]
     lines = r.stderr.strip().splitlines()

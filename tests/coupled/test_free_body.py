@@ -8,8 +8,7 @@ the far field on the common step and subcycled (2 substeps of 0.35 of its stable
 import numpy as np
 import pytest
 
-from coupling.transition import couple_far_field, coupled_simulation
-from tests.helpers import elastic_box, simulation
+from tests.helpers import band_column_scene, simulation
 
 DX = 0.02
 L_FE, WIDTH, L = 0.5, 0.2, 1.0
@@ -26,26 +25,13 @@ def rigid_velocity(x):
 @pytest.mark.parametrize("subcycle, fe_safety", [(False, 0.5), (True, 0.35)],
                          ids=["one step", "subcycled"])
 def test_free_body_conserves_momentum_and_energy(subcycle, fe_safety):
-    from fem.elastodynamics import FarFieldOptions
-    from fem.material import ElasticMaterial
-    import meshes
-    raw = elastic_box([L_FE - 2 * ZONE - BAND, 0.0], [L, WIDTH], DX, RHO, E, NU,
-                      neighbour_skin=0.0, artificial_viscosity={"alpha": 0.0, "beta": 0.0})
-    sph_only = simulation(raw)
-    ps = sph_only.particles
+    sim = simulation(band_column_scene(WIDTH, L_FE - 2 * ZONE - BAND, L, L_FE, rollers=[],
+                                       subcycle=subcycle, fe_safety=fe_safety, boundaries=(),
+                                       spacing=DX, density=RHO, youngs=E, poisson=NU))
+    ps, ff = sim.particles, sim.far_field
     n = ps.n_real
-
-    def alpha(x):
-        return np.clip((L_FE - ZONE - x[:, 0]) / BAND, 0.0, 1.0)
-    rec = meshes.build_bar_mesh(length=L_FE, width=WIDTH, size=DX, structured=False)
-    mat = ElasticMaterial.from_young(RHO, E, NU)
-    ff, band, _ = couple_far_field(sph_only.ctx, sph_only.plan.stages, rec, mat,
-                                   FarFieldOptions(rollers=(), absorbing=(), cfl_safety=fe_safety), alpha,
-                                   lambda x: x[:, 0] < L_FE, np.zeros(2),
-                                   interface_groups=("right_end",))
     ps.v[:n] = rigid_velocity(ps.x[:n])
     ff.set_state(velocity=rigid_velocity)
-    sim = coupled_simulation(sph_only, ff, band, subcycle=subcycle)
     row = sim.record()
     p0 = np.array([row["momentum_x"], row["momentum_y"]])
     e0 = row["total_energy"]

@@ -8,13 +8,14 @@ crater scene's."""
 
 import numpy as np
 
-from coupling.build import build_simulation, near_field_distance
+from coupling.band import near_field_distance
+from coupling.build import build_simulation
 from coupling.scene import load_scene
-from coupling.transition import build_neighbours
+from coupling.calibration import build_neighbours
 from sph.rates import compute_shepard_sum
 from sph.stages import MomentumAndEnergy
 from tests.coupled.test_band_column import DX, L, SPH_START, coupled_column
-from tests.helpers import ROOT, crater_overrides
+from tests.helpers import crater_overrides
 
 
 def shepard(sim):
@@ -43,11 +44,11 @@ def test_column_interface_keeps_a_full_support():
     assert s[x > L - 0.5 * DX].max() < 0.8   # the free end's outer row
 
 
-def test_crater_scene_interface_keeps_a_full_support():
+def test_crater_scene_interface_keeps_a_full_support(scene_path):
     """dr_crater at 250 mm: every particle within a kernel support of the far field's
     interface (the near-field hole) or inside the band, and a support or more below the
     ground and from the SPH block's outer faces, has S within 5% of 1."""
-    scene = load_scene(f"{ROOT}/scenes/dr_crater.toml", crater_overrides(250.0))
+    scene = load_scene(scene_path("dr_crater"), crater_overrides(250.0))
     radius, depth = scene.bodies[0].radius, scene.bodies[0].length   # [m]
     sim = build_simulation(scene)
     s = shepard(sim)

@@ -8,6 +8,7 @@ import copy
 import numpy as np
 
 from tests.helpers import simulation
+from coupling.impactor import PounderMotion
 
 SOIL = {"model": "soil_and_foam", "density": 2350.0, "shear_modulus": 34.474e6,
         "unloading_bulk_modulus": 15.024e6, "a2": 0.602,
@@ -32,7 +33,7 @@ def test_pounder_energy_enters_the_soil_and_momentum_is_booked():
     rows = []
     sim.run(type("W", (), {"write_output": lambda self, s, row: rows.append(row)})())
     first, last = rows[0], rows[-1]
-    pounder = next(st.pounder for st in sim.plan.stages if st.name == "PounderMotion")
+    pounder = sim.plan.first(PounderMotion).pounder
     lost = (first["impactor_kinetic_energy"] - last["impactor_kinetic_energy"]
             - pounder.mass * 9.81 * (pounder.z_bottom - pounder.z_bottom0))
     soil = (last["kinetic_energy"] + last["internal_energy"] + last["contact_energy"]
@@ -49,7 +50,7 @@ def test_pounder_energy_enters_the_soil_and_momentum_is_booked():
 def test_pounder_starts_above_the_ground_with_the_speed_at_contact():
     """It falls the gap under gravity: v^2 = v0^2 + 2 g gap, so 7 m/s at first contact."""
     sim = simulation(copy.deepcopy(SCENE))
-    pounder = next(st.pounder for st in sim.plan.stages if st.name == "PounderMotion")
+    pounder = sim.plan.first(PounderMotion).pounder
     gap = pounder.z_bottom - pounder.contact_radius - pounder.ground
     assert gap > 0
     assert abs(np.sqrt(pounder.velocity ** 2 + 2 * 9.81 * gap) - 7.0) < 1e-12

@@ -5,7 +5,6 @@ serial run; the same history (energies, momenta, pounder, crater, receivers) to 
 quantity's scale (energies: of the total energy), the same summary (issue: coupled run)."""
 import csv
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -13,12 +12,10 @@ import sys
 import numpy as np
 import pytest
 
-from tests.helpers import ROOT, crater_overrides, set_args
+from tests.helpers import crater_overrides, set_args
 
-ENV = {**os.environ, "PYTHONPATH": ROOT, "OMPI_ALLOW_RUN_AS_ROOT": "1",
-       "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "NUMBA_NUM_THREADS": "1"}
-ARGS = [os.path.join(ROOT, "scenes", "dr_crater.toml"), "--quiet",
-        *set_args(crater_overrides(250.0) + ["run.end_time=0.15"])]
+OVERRIDES = set_args(crater_overrides(250.0) + ["run.end_time=0.15"])
+
 
 def history(path):
     rows = list(csv.DictReader(open(path)))
@@ -28,13 +25,14 @@ def history(path):
 
 @pytest.mark.mpi
 @pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")
-def test_coupled_crater_scene_mpi_equals_serial(tmp_path):
+def test_coupled_crater_scene_mpi_equals_serial(tmp_path, scene_path, mpi_env):
     serial, parallel = tmp_path / "serial", tmp_path / "mpi"
-    r = subprocess.run([sys.executable, "-m", "coupling", "run", *ARGS, "-o", str(serial)],
-                       env=ENV, capture_output=True, text=True, timeout=600)
+    args = [scene_path("dr_crater"), "--quiet", *OVERRIDES]
+    r = subprocess.run([sys.executable, "-m", "coupling", "run", *args, "-o", str(serial)],
+                       env=mpi_env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
-    r = subprocess.run(["mpirun", "-n", "2", sys.executable, "-m", "coupling", "run", *ARGS,
-                        "-o", str(parallel)], env=ENV, capture_output=True, text=True,
+    r = subprocess.run(["mpirun", "-n", "2", sys.executable, "-m", "coupling", "run", *args,
+                        "-o", str(parallel)], env=mpi_env, capture_output=True, text=True,
                        timeout=600)
     assert r.returncode == 0, r.stderr[-2000:] + r.stdout[-2000:]
     cols, a = history(serial / "history.csv")

@@ -3,7 +3,6 @@ by dolfinx): the same history (receivers, energies) to 1e-10 relative, a plan wi
 SPH stage, and the contract's outputs (issue: far field serial and MPI)."""
 import csv
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -11,10 +10,6 @@ import sys
 import numpy as np
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-SCENE = os.path.join(ROOT, "scenes", "lamb.toml")
-ENV = {**os.environ, "PYTHONPATH": ROOT, "OMPI_ALLOW_RUN_AS_ROOT": "1",
-       "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "NUMBA_NUM_THREADS": "1"}
 SHORT = ["--set", "run.end_time=0.03"]
 
 
@@ -27,13 +22,14 @@ def _history(path):
 
 @pytest.mark.mpi
 @pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")
-def test_lamb_scene_mpi_equals_serial(tmp_path):
+def test_lamb_scene_mpi_equals_serial(tmp_path, scene_path, mpi_env):
     serial, parallel = tmp_path / "serial", tmp_path / "mpi"
-    r = subprocess.run([sys.executable, "-m", "coupling", "run", SCENE, "-o", str(serial),
-                        "--quiet", *SHORT], env=ENV, capture_output=True, text=True, timeout=600)
+    scene = scene_path("lamb")
+    r = subprocess.run([sys.executable, "-m", "coupling", "run", scene, "-o", str(serial),
+                        "--quiet", *SHORT], env=mpi_env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    r = subprocess.run(["mpirun", "-n", "2", sys.executable, "-m", "coupling", "run", SCENE,
-                        "-o", str(parallel), "--quiet", *SHORT], env=ENV, capture_output=True,
+    r = subprocess.run(["mpirun", "-n", "2", sys.executable, "-m", "coupling", "run", scene,
+                        "-o", str(parallel), "--quiet", *SHORT], env=mpi_env, capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr + r.stdout
     cols, a = _history(serial / "history.csv")

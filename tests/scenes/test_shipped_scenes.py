@@ -1,20 +1,12 @@
 """Every shipped scene validates, builds its plan and runs a few steps (smoke test)."""
-import glob
-import os
-
 import numpy as np
-import pytest
 
 from coupling.build import build_simulation
 from coupling.scene import load_scene
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-SCENES = sorted(glob.glob(os.path.join(ROOT, "scenes", "*.toml")))
 
-
-@pytest.mark.parametrize("path", SCENES, ids=[os.path.basename(p) for p in SCENES])
-def test_scene_runs_a_few_steps(path):
-    sim = build_simulation(load_scene(path))
+def test_scene_runs_a_few_steps(shipped_scene):
+    sim = build_simulation(load_scene(shipped_scene))
     assert sim.plan.describe()
     sim.run(None, max_steps=3)
     assert sim.ctx.step == 3
@@ -25,7 +17,6 @@ def test_scene_runs_a_few_steps(path):
         assert np.isfinite(sim.far_field.energies.kinetic)
 
 
-def test_scene_files_document_themselves():
-    for path in SCENES:
-        first = open(path).read().lstrip()
-        assert first.startswith("#"), f"{path} has no comment at its top"
+def test_scene_file_documents_itself(shipped_scene):
+    first = open(shipped_scene).read().lstrip()
+    assert first.startswith("#"), f"{shipped_scene} has no comment at its top"

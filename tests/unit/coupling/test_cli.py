@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from tests.helpers import ROOT, crater
+from tests.helpers import crater
 
 SCENE = """
 dimension = 2
@@ -32,8 +32,6 @@ normal = [0.0, 1.0]
 [receivers]
 top = [0.1, 0.19]
 """
-
-
 
 
 @pytest.fixture
@@ -100,10 +98,10 @@ def test_unstable_run_exits_3_naming_step_and_keeps_last_good_state(scene_file, 
     assert os.path.exists(out / "history.csv")
 
 
-def test_curve_steeper_than_unloading_modulus_warns_clearly(tmp_path):
+def test_curve_steeper_than_unloading_modulus_warns_clearly(tmp_path, scene_path):
     """A loading curve steeper than K_unload would create energy on unloading: one warning
     line on stderr naming the key and both slopes, and the check still succeeds."""
-    scene = os.path.join(ROOT, "scenes", "soil_column.toml")
+    scene = scene_path("soil_column")
     r = crater("check", scene, "--set",
                "materials.soil.pressure=[0.0, 0.05e6, 0.12e6, 0.30e6, 0.52e6, 0.78e6, 1.5e6]",
                cwd=tmp_path)
@@ -113,7 +111,9 @@ def test_curve_steeper_than_unloading_modulus_warns_clearly(tmp_path):
     assert "materials.soil.pressure" in lines[0] and "steeper than the unloading bulk modulus" in lines[0]
 
 
-LAMB = os.path.join(ROOT, "scenes", "lamb.toml")
+@pytest.fixture
+def lamb(scene_path):
+    return scene_path("lamb")
 
 
 @pytest.mark.parametrize("override, words", [
@@ -122,36 +122,36 @@ LAMB = os.path.join(ROOT, "scenes", "lamb.toml")
     ("far_field.load.group=\"nowhere\"", "no group 'nowhere'"),
     ("far_field.material=\"rock\"", "unknown material 'rock'"),
 ])
-def test_invalid_far_field_scene_exits_2(tmp_path, override, words):
+def test_invalid_far_field_scene_exits_2(lamb, tmp_path, override, words):
     out = tmp_path / "never"
-    r = crater("run", LAMB, "-o", str(out), "--set", override, cwd=tmp_path)
+    r = crater("run", lamb, "-o", str(out), "--set", override, cwd=tmp_path)
     assert r.returncode == 2, r.stderr
     assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not out.exists()
 
 
-def test_mesh_file_without_the_named_groups_exits_2(tmp_path):
+def test_mesh_file_without_the_named_groups_exits_2(lamb, tmp_path):
     """A user's own gmsh mesh must carry the group names the solver looks up."""
     import meshes
     from meshes.io import write_mesh
     rec = meshes.build_bar_mesh(length=2.0, width=0.5, size=0.25)
     path = write_mesh(rec, tmp_path / "bar.msh")
-    r = crater("check", LAMB, "--set", "far_field.mesh=\"file\"", "--set",
+    r = crater("check", lamb, "--set", "far_field.mesh=\"file\"", "--set",
                f"far_field.mesh_file=\"{path}\"", cwd=tmp_path)
     assert r.returncode == 2
     assert "far_field" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
-def test_check_prints_the_far_field_mesh_quality(tmp_path):
-    r = crater("check", LAMB, cwd=tmp_path)
+def test_check_prints_the_far_field_mesh_quality(lamb, tmp_path):
+    r = crater("check", lamb, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "far-field 2-D mesh:" in r.stdout and "shape quality min/mean" in r.stdout
     assert "FarFieldStep" in r.stdout and "MomentumAndEnergy" not in r.stdout
 
 
-def test_interface_size_far_from_the_spacing_exits_2(tmp_path):
+def test_interface_size_far_from_the_spacing_exits_2(lamb, tmp_path):
     scene = tmp_path / "both.toml"
-    scene.write_text(open(LAMB).read() + """
+    scene.write_text(open(lamb).read() + """
 [sph]
 spacing = 0.2
 

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from coupling.diagnostics import RunUnstable, check_finite, first_unphysical_particle
+from core.errors import RunUnstable
+from coupling.diagnostics import check_finite, first_unphysical_particle
 from tests.helpers import simulation
 
 

@@ -27,7 +27,7 @@ def test_defaults_and_values_are_si():
     assert s.sph.kernel == "cubic_spline" and s.run.cfl == 0.3
     assert s.sph.artificial_viscosity.alpha == 1.0
     assert s.sph.artificial_stress is None       # an absent effect is absent
-    assert s.materials.soil.density == 2000.0
+    assert s.materials["soil"].density == 2000.0
 
 
 def test_mm_s_tonne_converts_by_the_unit_of_each_key():
@@ -43,7 +43,7 @@ def test_mm_s_tonne_converts_by_the_unit_of_each_key():
                     "velocity": [0, -7000.0]}],
     }
     s = validate_scene(raw)
-    soil = s.materials.soil
+    soil = s.materials["soil"]
     assert soil.density == pytest.approx(2350.0, rel=1e-12)
     assert soil.shear_modulus == pytest.approx(34.474e6, rel=1e-12)
     assert soil.unloading_bulk_modulus == pytest.approx(15.024e6, rel=1e-12)

@@ -1,14 +1,15 @@
-"""The transition band's geometry and calibration pieces (coupling/transition.py), each
-against its definition."""
+"""The transition band's geometry and calibration pieces (coupling/calibration.py,
+coupling/least_squares.py, meshes/simplex.py), each against its definition."""
 import numpy as np
 import pytest
 from scipy import sparse
 
 import meshes
-from coupling.transition import (boundary_equations, calibrate_band_weights,
-                                 fe_unit_stress_matrix, lattice_traction_factor,
-                                 locate_in_mesh, min_norm_solution, simplex_gradients, spd_solver,
-                                 unit_stress_forces)
+from coupling.calibration import (boundary_equations, calibrate_band_weights,
+                                  fe_unit_stress_matrix, lattice_traction_factor,
+                                  unit_stress_forces)
+from coupling.least_squares import min_norm_solution, spd_solver
+from meshes.simplex import locate_in_mesh, simplex_gradients
 from tests.helpers import elastic_column, simulation
 
 

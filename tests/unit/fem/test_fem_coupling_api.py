@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 import meshes
-from fem.elastodynamics import FarField, FarFieldOptions
-from fem.material import ElasticMaterial
+from fem import ElasticMaterial, FarField, FarFieldOptions
 
 MAT = ElasticMaterial.from_young(2000.0, 5.0e7, 0.25)
 

@@ -8,8 +8,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.linalg import eigsh
 
 import meshes
-from fem import (DEFAULT_CFL_SAFETY, ElasticMaterial, FarField, FarFieldError, FarFieldOptions,
-                 MaterialError, estimate_critical_time_step)
+from core.errors import FarFieldError, MaterialError, MeshError
+from fem import DEFAULT_CFL_SAFETY, ElasticMaterial, FarField, FarFieldOptions
 
 MAT = ElasticMaterial.from_young(2000.0, 5.0e7, 0.3)
 
@@ -79,6 +79,17 @@ def test_global_ids_are_record_indices(ff2, rec2):
     assert np.array_equal(np.sort(itf.global_ids), rec2.group_nodes("interface"))
 
 
+def test_default_groups_are_plain_names(ff2):
+    """The defaults filled in from meshes.Group are the plain names (crater check prints
+    the options), and a NodeSet looked up by a Group is the one of its name."""
+    assert ff2.options.rollers == (("symmetry_x0", 0),)
+    assert ff2.options.absorbing == ("outer_boundary",)
+    assert type(ff2.options.rollers[0][0]) is str and type(ff2.options.absorbing[0]) is str
+    assert ff2.nodes(meshes.Group.INTERFACE) is ff2.interface
+    assert type(ff2.interface.name) is str
+    assert issubclass(FarFieldError, ValueError) and issubclass(MaterialError, ValueError)
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_critical_step_below_stability_limit(dim, rec2, rec3):
     """Central differences are stable for dt < 2 / omega_max, omega_max^2 the largest
@@ -89,8 +100,6 @@ def test_critical_step_below_stability_limit(dim, rec2, rec3):
     lam = eigsh(A, k=1, which="LA", return_eigenvectors=False)[0]
     limit = 2.0 / math.sqrt(lam)
     est = ff.critical_time_step(1.0)
-    rec = rec2 if dim == 2 else rec3
-    assert estimate_critical_time_step(rec.quality, MAT, 1.0) == pytest.approx(est, rel=1e-12)
     assert ff.critical_time_step() == pytest.approx(DEFAULT_CFL_SAFETY * est)
     assert 1.0 < limit / est < 2.5  # measured 1.19 (2-D), 1.86 (3-D)
 
@@ -125,7 +134,7 @@ def test_dashpot_matrices(ff2):
     """Lysmer-Kuhlemeyer: sum_i C_i = rho c_s |Gamma| I + rho (c_p - c_s) int n n^T ds;
     on the 2-D outer boundary (side x = R of length H, bottom of length R)."""
     R, H = 4.8, 6.8
-    total = ff2._dash_c.sum(axis=0)
+    total = ff2._dashpots.c.sum(axis=0)
     rcs, rcp = MAT.density * MAT.s_wave_speed, MAT.density * MAT.p_wave_speed
     expect = rcs * (R + H) * np.eye(2) + (rcp - rcs) * np.diag([H, R])
     assert np.allclose(total, expect, rtol=1e-12, atol=1e-9 * rcp)
@@ -192,7 +201,7 @@ def test_xdmf_output(tmp_path, rec2):
 
 
 def test_bad_options_and_calls(rec2):
-    with pytest.raises(meshes.MeshError, match="nonexistent"):
+    with pytest.raises(MeshError, match="nonexistent"):
         FarField(rec2, MAT, FarFieldOptions(absorbing=("nonexistent",)))
     with pytest.raises(FarFieldError, match="not made of planes normal to axis 1"):
         FarField(rec2, MAT, FarFieldOptions(rollers=(("symmetry_x0", 1),)))
@@ -215,7 +224,7 @@ def test_read_mesh_from_file(tmp_path, rec2):
     ff = FarField(str(path), MAT)
     assert ff.num_global_nodes == rec2.points.shape[0]
     (tmp_path / "bad.msh").write_text("garbage\n")
-    with pytest.raises(meshes.MeshError):
+    with pytest.raises(MeshError):
         FarField(str(tmp_path / "bad.msh"), MAT)
 
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import meshes
-from meshes import MeshError, MeshRecord
+from core.errors import MeshError
+from meshes import MeshRecord
 
 
 @pytest.fixture(scope="module")

@@ -6,6 +6,7 @@ from sph.rates import (apply_kernel_gradient_correction, compute_shape_matrix,
                        compute_velocity_gradient_and_density_rate)
 from sph.neighbours import build_neighbour_list, order_rows_upper_first
 from tests.helpers import simulation
+from sph.stages import TaitPressure, VariableSmoothingLength
 
 
 def _block(dim, n, dx):
@@ -55,7 +56,7 @@ def test_variable_smoothing_length_follows_density_within_bounds():
     """h = h0 (rho0/rho)^(1/d) clamped to [h_min, h_max] h0 (LS-DYNA HMIN/HMAX)."""
     sim = simulation(_box_scene(smoothing_length="variable", h_min=0.9, h_max=1.05))
     ps, ctx = sim.particles, sim.ctx
-    stage = next(st for st in sim.plan.stages if st.name == "VariableSmoothingLength")
+    stage = sim.plan.first(VariableSmoothingLength)
     ps.rho[: ps.n_real] = 1000.0 * np.linspace(0.5, 2.0, ps.n_real)
     stage(ctx)
     expected = ps.h0 * np.clip((1000.0 / ps.rho[: ps.n_real]) ** 0.5, 0.9, 1.05)
@@ -69,7 +70,7 @@ def test_tait_fluid_pressure_and_sound_speed():
     raw["materials"]["m"] = {"model": "tait", "density": 1000.0, "sound_speed": 20.0}
     sim = simulation(raw)
     ps = sim.particles
-    stage = next(st for st in sim.plan.stages if st.name == "TaitPressure")
+    stage = sim.plan.first(TaitPressure)
     ps.rho[: ps.n_real] = 1010.0
     stage(sim.ctx)
     assert ps.p[0] == pytest.approx(1000.0 * 400.0 / 7.0 * (1.01 ** 7 - 1.0), rel=1e-12)
