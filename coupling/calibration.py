@@ -8,19 +8,18 @@ band particles' stress weights are calibrated once at the start until the two ag
 every node (couple_far_field, calibrate_band_weights): a uniform stress is then an
 equilibrium to round-off in 2-D and to 1e-8 of the band force in 3-D.
 """
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 from mpi4py import MPI
-from numba import njit
 from scipy import sparse
 from scipy.spatial import cKDTree
 
 from core.errors import FarFieldError, PlanError
 from meshes.simplex import locate_in_mesh, simplex_gradients
-from sph.kernels import kernel_derivative, kernel_support
+from sph.kernels import kernel_support
 from sph.stages import MomentumAndEnergy, refresh_ghosts
+from sph.stress_weights import compute_stress_weight_sensitivity, lattice_traction_factor
 
 from .band import TransitionBand
 from .least_squares import bounded_least_change
@@ -73,55 +72,6 @@ def calibrate_band_weights(fe_matrix, sph_matrix, alpha, weight, keep, vary_cell
     r1 = (sph_matrix @ w_out - fe_matrix @ alpha_out)[kept]
     return (alpha_out, w_out, float(np.abs(r0).max(initial=0.0)) / scale,
             float(np.abs(r1).max(initial=0.0)) / scale)
-
-
-@njit(cache=True)
-def stress_weight_sensitivity(kernel, x, m, rho, h, nbr_start, nbr_index, n_real, source,
-                              out_rows, out_cols, out_vals):
-    """d G_i / d w_q of the unit-stress pair sums (eq. 18 with sigma = I):
-    G_i = sum_j m_i m_j (w_i / rho_i^2 + w_j / rho_j^2) grad W_ij, a ghost j taking the
-    weight of its source. Fills 2 * dim entries per pair (row i * dim + a, column q);
-    returns their count. [m^d per unit weight]"""
-    dim = x.shape[1]
-    kappa = kernel_support(kernel)
-    cnt = 0
-    for i in range(n_real):
-        for k in range(nbr_start[i], nbr_start[i + 1]):
-            j = nbr_index[k]
-            r2 = 0.0
-            for a in range(dim):
-                r2 += (x[i, a] - x[j, a]) ** 2
-            hij = 0.5 * (h[i] + h[j])
-            if r2 >= (kappa * hij) ** 2 or r2 == 0.0:
-                continue
-            r = math.sqrt(r2)
-            fac = m[i] * m[j] * kernel_derivative(kernel, dim, r, hij) / r
-            q = j if j < n_real else source[j - n_real]
-            for a in range(dim):
-                g = fac * (x[i, a] - x[j, a])
-                out_rows[cnt] = i * dim + a
-                out_cols[cnt] = i
-                out_vals[cnt] = g / (rho[i] * rho[i])
-                cnt += 1
-                out_rows[cnt] = i * dim + a
-                out_cols[cnt] = q
-                out_vals[cnt] = g / (rho[j] * rho[j])
-                cnt += 1
-    return cnt
-
-
-def lattice_traction_factor(kernel, ps):
-    """b = tr(B) / dim of the particles with a full support (the median over all):
-    B = sum_j V_j (x_j - x_i) (x) grad W_ij (sph.rates.compute_shape_matrix). A uniform
-    stress sigma is carried across any plane of the initial lattice as b sigma (b = 0.9908
-    for the cubic spline at h = 1.2 dx in 2-D), the FE carries sigma: the coupled model
-    divides the SPH stress weights by b so that both sides transmit the same traction."""
-    from sph.rates import compute_shape_matrix
-    n = ps.n_total
-    shape = np.zeros((ps.n_real, 3, 3))
-    compute_shape_matrix(kernel, ps.x[:n], ps.m[:n], ps.rho[:n], ps.h[:n], ps.nbr_start,
-                         ps.nbr_index, ps.n_real, shape)
-    return float(np.median(np.trace(shape, axis1=1, axis2=2)) / ps.dim)
 
 
 def build_neighbours(ctx, stages):
@@ -271,9 +221,9 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
     nt = ps.n_total
     cap = 2 * dim * int(ps.nbr_start[n])
     rr, cc, vv = np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros(cap)
-    cnt = stress_weight_sensitivity(momentum.kernel, ps.x[:nt], ps.m[:nt], ps.rho[:nt],
-                                    ps.h[:nt], ps.nbr_start, ps.nbr_index, n,
-                                    ps.ghost_source, rr, cc, vv)
+    cnt = compute_stress_weight_sensitivity(momentum.kernel, ps.x[:nt], ps.m[:nt], ps.rho[:nt],
+                                            ps.h[:nt], ps.nbr_start, ps.nbr_index, n,
+                                            ps.ghost_source, rr, cc, vv)
     dG = sparse.csr_matrix((vv[:cnt], (rr[:cnt], cc[:cnt])), shape=(n * dim, n))
     w0 = ps.stress_weight[:n].copy()
     if not np.allclose(dG @ w0, G.ravel(), rtol=1e-9, atol=1e-12 * np.abs(G).max()):

@@ -28,8 +28,8 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import kernel_gradient_factor
-from .rates import SINGULAR_SHAPE_DETERMINANT, _difference, _pair_h_inverse, _row
-from .stages import Stage
+from .pairs import SINGULAR_SHAPE_DETERMINANT, pair_h_inverse, read_row, subtract_row
+from core.stages import Stage
 
 
 @njit(cache=True, parallel=True)
@@ -73,16 +73,16 @@ def add_stress_correction_rates(kernel, x, v, m, h, c_tensor, nbr_start, nbr_ind
         b0 = b1 = b2 = 0.0
         power = 0.0
         de = 0.0
-        xi0, xi1, xi2 = _row(x, i)
-        vi0, vi1, vi2 = _row(v, i)
+        xi0, xi1, xi2 = read_row(x, i)
+        vi0, vi1, vi2 = read_row(v, i)
         hi = h[i]
         hi_inv = 1.0 / hi
         ci = c_tensor[i]
         for k in range(nbr_start[i], nbr_start[i + 1]):
             j = np.uint32(nbr_index[k])
-            d0, d1, d2 = _difference(xi0, xi1, xi2, x, j)
+            d0, d1, d2 = subtract_row(xi0, xi1, xi2, x, j)
             fac = kernel_gradient_factor(kernel, dim, d0 * d0 + d1 * d1 + d2 * d2,
-                                         _pair_h_inverse(hi, hi_inv, h[j]))
+                                         pair_h_inverse(hi, hi_inv, h[j]))
             if fac == 0.0:
                 continue
             fac *= m[j]
@@ -93,7 +93,7 @@ def add_stress_correction_rates(kernel, x, v, m, h, c_tensor, nbr_start, nbr_ind
                   + (ci[1, 2] + cj[1, 2]) * d2) * fac
             t2 = ((ci[2, 0] + cj[2, 0]) * d0 + (ci[2, 1] + cj[2, 1]) * d1
                   + (ci[2, 2] + cj[2, 2]) * d2) * fac
-            u0, u1, u2 = _difference(vi0, vi1, vi2, v, j)
+            u0, u1, u2 = subtract_row(vi0, vi1, vi2, v, j)
             a0 += t0
             a1 += t1
             a2 += t2
@@ -102,7 +102,7 @@ def add_stress_correction_rates(kernel, x, v, m, h, c_tensor, nbr_start, nbr_ind
                 b0 += t0
                 b1 += t1
                 b2 += t2
-                w0, w1, w2 = _row(v, j)
+                w0, w1, w2 = read_row(v, j)
                 power += 0.5 * (t0 * (vi0 + w0) + t1 * (vi1 + w1) + t2 * (vi2 + w2))
         inout_dv_dt[i, 0] += a0
         inout_dv_dt_mirror[i, 0] += b0

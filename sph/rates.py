@@ -23,7 +23,8 @@ is evaluated once and applied to both (see compute_momentum_and_energy_rates):
   with V_j = m_j / rho_j (`compute_particle_volume`). The kernel-gradient correction has
   its own (gather) sweep for the shape matrix B_i = sum_j V_j (x_j - x_i) (x) grad_i W_ij.
 
-Rows are the real particles 0..n_real-1; columns may be ghosts. Pairs use h_ij = (h_i+h_j)/2.
+Rows are the real particles 0..n_real-1; columns may be ghosts. Pairs use h_ij = (h_i+h_j)/2;
+the pair preamble (x_ij, r^2, grad W) is sph/pairs.py's.
 """
 import math
 
@@ -31,6 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import kernel_derivative, kernel_gradient_factor, kernel_support, kernel_value
+from .pairs import SINGULAR_SHAPE_DETERMINANT, pair_h_inverse, read_row, subtract_row
 
 
 @njit(cache=True, parallel=True)
@@ -53,33 +55,6 @@ def compute_stress_over_density_squared(n, p, s, rho, w, out):
         out[i, 3] = s[i, 0, 1] * f
         out[i, 4] = s[i, 0, 2] * f
         out[i, 5] = s[i, 1, 2] * f
-
-
-@njit(cache=True)
-def _row(a, i):
-    """Row i of a (n, dim) as three scalars, 0 beyond dim (read once per row: the sweeps'
-    stores may alias a, so the compiler does not hoist these loads itself)."""
-    dim = a.shape[1]
-    return a[i, 0], a[i, 1] if dim > 1 else 0.0, a[i, 2] if dim > 2 else 0.0
-
-
-@njit(cache=True)
-def _difference(a0, a1, a2, a, j):
-    """(a0, a1, a2) - row j of a (n, dim), 0 beyond dim."""
-    dim = a.shape[1]
-    d1 = d2 = 0.0
-    if dim > 1:
-        d1 = a1 - a[j, 1]
-    if dim > 2:
-        d2 = a2 - a[j, 2]
-    return a0 - a[j, 0], d1, d2
-
-
-@njit(cache=True)
-def _pair_h_inverse(hi, hi_inv, hj):
-    """1 / h_ij, h_ij = (h_i + h_j)/2 [1/m]: no division when the pair has one smoothing
-    length."""
-    return hi_inv if hj == hi else 2.0 / (hi + hj)
 
 
 #: The sweeps run over chunks of rows in parallel; at least 2, so that 1 and 2 threads give
@@ -150,20 +125,20 @@ def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h,
             rhoi = rho[i]
             hi = h[i]
             hi_inv = 1.0 / hi
-            xi0, xi1, xi2 = _row(x, i)
-            vi0, vi1, vi2 = _row(v, i)
+            xi0, xi1, xi2 = read_row(x, i)
+            vi0, vi1, vi2 = read_row(v, i)
             # the columns j > i (order_rows_upper_first); j < i were done in row j
             for k in range(nbr_start[i], nbr_start[i] + nbr_upper[i]):
                 # unsigned: numba wraps negative indices, at a cost per array access
                 j = np.uint32(nbr_index[k])
-                x0, x1, x2 = _difference(xi0, xi1, xi2, x, j)
+                x0, x1, x2 = subtract_row(xi0, xi1, xi2, x, j)
                 r2 = x0 * x0 + x1 * x1 + x2 * x2
                 hj = h[j]
                 hij = 0.5 * (hi + hj)
-                fac = kernel_gradient_factor(kernel, dim, r2, _pair_h_inverse(hi, hi_inv, hj))
+                fac = kernel_gradient_factor(kernel, dim, r2, pair_h_inverse(hi, hi_inv, hj))
                 if fac == 0.0:
                     continue   # beyond the support (a Verlet skin lists such pairs)
-                v0, v1, v2 = _difference(vi0, vi1, vi2, v, j)
+                v0, v1, v2 = subtract_row(vi0, vi1, vi2, v, j)
                 # eq. (12)-(17) with mu = h_ij vxn / d, d = r^2 + eps0 h_ij^2, vxn = min(v.x, 0):
                 # Pi = (w_i+w_j)/2 (-alpha c_ij mu + beta mu^2) / rho_ij, one division
                 vxn = min(v0 * x0 + v1 * x1 + v2 * x2, 0.0)
@@ -268,20 +243,20 @@ def compute_velocity_gradient_and_density_rate(kernel, x, v, volume, rho, h, nbr
         for i in range(chunk * rows, min((chunk + 1) * rows, n_real)):
             # scalar accumulators (a (3,3) array per particle cost 40% of this sweep)
             l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
-            xi0, xi1, xi2 = _row(x, i)
-            vi0, vi1, vi2 = _row(v, i)
+            xi0, xi1, xi2 = read_row(x, i)
+            vi0, vi1, vi2 = read_row(v, i)
             hi = h[i]
             hi_inv = 1.0 / hi
             vol_i = volume[i]
             for k in range(nbr_start[i], nbr_start[i] + nbr_upper[i]):
                 j = np.uint32(nbr_index[k])
-                d0, d1, d2 = _difference(xi0, xi1, xi2, x, j)
+                d0, d1, d2 = subtract_row(xi0, xi1, xi2, x, j)
                 r2 = d0 * d0 + d1 * d1 + d2 * d2
-                fac = kernel_gradient_factor(kernel, dim, r2, _pair_h_inverse(hi, hi_inv, h[j]))
+                fac = kernel_gradient_factor(kernel, dim, r2, pair_h_inverse(hi, hi_inv, h[j]))
                 if fac == 0.0:
                     continue   # (a coincident pair adds nothing: x_ij = 0, fac finite)
                 # v_j - v_i, exactly -(v_i - v_j)
-                u0, u1, u2 = _difference(vi0, vi1, vi2, v, j)
+                u0, u1, u2 = subtract_row(vi0, vi1, vi2, v, j)
                 u0, u1, u2 = -u0, -u1, -u2
                 g0 = d0 * fac
                 g1 = d1 * fac
@@ -373,10 +348,6 @@ def compute_shape_matrix(kernel, x, m, rho, h, nbr_start, nbr_index, n_real, out
                 for b in range(dim):
                     B[a, b] -= (x[i, a] - x[j, a]) * (x[i, b] - x[j, b]) * fac
         out_shape_matrix[i] = B
-
-
-#: |det B| below which a particle's B is not inverted (fewer than dim neighbour directions).
-SINGULAR_SHAPE_DETERMINANT = 1e-3
 
 
 @njit(cache=True, parallel=True)

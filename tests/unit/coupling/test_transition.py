@@ -6,10 +6,10 @@ from scipy import sparse
 
 import meshes
 from coupling.calibration import (boundary_equations, calibrate_band_weights,
-                                  fe_unit_stress_matrix, lattice_traction_factor,
-                                  unit_stress_forces)
+                                  fe_unit_stress_matrix, unit_stress_forces)
 from coupling.least_squares import min_norm_solution, spd_solver
 from meshes.simplex import locate_in_mesh, simplex_gradients
+from sph.stress_weights import lattice_traction_factor
 from tests.helpers import elastic_column, simulation
 
 

@@ -3,6 +3,9 @@ import numpy as np
 import pytest
 
 from coupling.scene import SceneError
+from sph.corrected_momentum import CorrectedMomentum
+from sph.stages import (KernelGradientCorrection, MirrorGhosts, MomentumAndEnergy,
+                        NeighbourSearch, RefreshGhosts, VelocityGradient)
 from tests.helpers import simulation
 
 
@@ -19,10 +22,6 @@ def _scene(dim, boundaries=()):
     }
 
 
-def _stage(sim, name):
-    return next(st for st in sim.plan.stages if st.name == name)
-
-
 def _rates(sim, seed=0):
     """Random velocity and stress on the block, then the state and rate stages once; returns
     (v, a, de/dt, volume, sigma, corrected L) of the real particles."""
@@ -36,14 +35,12 @@ def _rates(sim, seed=0):
     ps.p[:n] = rng.normal(size=n) * 1e3
     if dim == 2:
         ps.s[:n, 2, :2] = ps.s[:n, :2, 2] = 0.0
-    for name in ("MirrorGhosts", "NeighbourSearch", "VelocityGradient", "KernelGradientCorrection",
-                 "RefreshGhosts"):
-        if any(st.name == name for st in sim.plan.stages):
-            _stage(sim, name)(ctx)
+    for st in sim.plan.find((MirrorGhosts, NeighbourSearch, VelocityGradient,
+                             KernelGradientCorrection, RefreshGhosts)):
+        st(ctx)
     ps.v_pred[: ps.n_total] = ps.v[: ps.n_total]
-    for st in sim.plan.stages:
-        if st.name in ("MomentumAndEnergy", "CorrectedMomentum"):
-            st(ctx)
+    for st in sim.plan.find((MomentumAndEnergy, CorrectedMomentum)):
+        st(ctx)
     sigma = ps.s[:n].copy()
     sigma[:, range(3), range(3)] -= ps.p[:n, None]
     return (ps.v[:n].copy(), ps.dv_dt[:n].copy(), ps.de_dt[:n].copy(), ps.m[:n] / ps.rho[:n],
@@ -114,8 +111,8 @@ def test_ghosts_of_a_symmetry_plane_act_as_the_mirrored_block():
                     "DensityUpdate", "ElasticStress", "VerletSkin"):
                 st(ctx)
         ps.v_pred[: ps.n_total] = ps.v[: ps.n_total]
-        _stage(sim, "MomentumAndEnergy")(ctx)
-        _stage(sim, "CorrectedMomentum")(ctx)
+        sim.plan.first(MomentumAndEnergy)(ctx)
+        sim.plan.first(CorrectedMomentum)(ctx)
         out.append(ps.dv_dt.copy())
     assert np.allclose(out[0][order_h], out[1][right], rtol=0, atol=1e-10 * np.abs(out[1]).max())
 

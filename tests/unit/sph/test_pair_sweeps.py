@@ -1,12 +1,14 @@
 """The pair sweeps evaluate each pair of real particles once and apply it to both: their
 sums must equal the plain gather of eq. (9) and eq. (18) with (11), row by row, for any
-number of row chunks (checked against a direct double loop)."""
+number of row chunks (checked against a direct double loop). The artificial stress's gather
+sweep is checked against its double loop too."""
 import math
 
 import numpy as np
 import pytest
 
-from sph.kernels import CUBIC_SPLINE, WENDLAND_C2, kernel_derivative
+from sph.artificial_stress import add_artificial_stress_rates
+from sph.kernels import CUBIC_SPLINE, WENDLAND_C2, kernel_derivative, kernel_value
 from sph.neighbours import build_neighbour_list, order_rows_upper_first
 from sph.rates import (compute_momentum_and_energy_rates, compute_particle_volume,
                        compute_stress_over_density_squared,
@@ -86,3 +88,34 @@ def test_sweeps_equal_the_gather_for_any_number_of_chunks(dim, kernel, chunks):
     assert np.allclose(dv, dv_ref, rtol=0, atol=1e-12 * np.abs(dv_ref).max())
     assert np.allclose(de, de_ref, rtol=0, atol=1e-12 * np.abs(de_ref).max())
     assert np.abs(mirror).max() > 0   # the ghost columns took part
+
+
+@pytest.mark.parametrize("dim,kernel", [(2, CUBIC_SPLINE), (3, CUBIC_SPLINE), (3, WENDLAND_C2)])
+def test_artificial_stress_sweep_equals_the_direct_sum(dim, kernel):
+    """add_artificial_stress_rates (sph/pairs.py's preamble) against the double loop of its
+    definition with (dW/dr)/r from kernel_derivative: sum_j m_j f_ij^n (R_i + R_j) . grad_i W_ij
+    and -1/2 of its product with v_ij, f_ij = W(r_ij) / W(dp)."""
+    x, v, m, rho, h, p, s, c, w, n_real = _system(dim)
+    start, index = build_neighbour_list(x, h * 1.1, n_real, 2.0)   # with a skin
+    r_tensor = s * 1e-9
+    if dim == 2:
+        r_tensor[:, 2, 2] = 1e-6      # plane strain: a zz entry, which a 2-D pair never sees
+    spacing, exponent = 0.008, 4.0
+    dv_ref, de_ref = np.zeros((n_real, dim)), np.zeros(n_real)
+    for i in range(n_real):
+        for j in index[start[i]:start[i + 1]]:
+            xij, vij = x[i] - x[j], v[i] - v[j]
+            r = math.sqrt(xij @ xij)
+            hij = 0.5 * (h[i] + h[j])
+            if r >= 2.0 * hij:
+                continue
+            f = kernel_value(kernel, dim, r, hij) / kernel_value(kernel, dim, spacing, hij)
+            g = kernel_derivative(kernel, dim, r, hij) / r * xij
+            t = m[j] * f ** exponent * (r_tensor[i, :dim, :dim] + r_tensor[j, :dim, :dim]) @ g
+            dv_ref[i] += t
+            de_ref[i] -= 0.5 * t @ vij
+    dv, de = np.zeros((n_real, dim)), np.zeros(n_real)
+    add_artificial_stress_rates(kernel, exponent, spacing, x, v, m, h, r_tensor, start, index,
+                                n_real, dv, de)
+    assert np.allclose(dv, dv_ref, rtol=0, atol=1e-12 * np.abs(dv_ref).max())
+    assert np.allclose(de, de_ref, rtol=0, atol=1e-12 * np.abs(de_ref).max())
