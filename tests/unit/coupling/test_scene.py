@@ -97,3 +97,57 @@ def test_overrides_parse_toml_values_and_index_lists():
         apply_overrides(copy.deepcopy(BASE), ["bodies.5.velocity=[0, 1]"])
     with pytest.raises(SceneError, match="key.path=value"):
         parse_override("sph.spacing")
+
+
+WALL = {"kind": "symmetry", "point": [0.0, 0.0], "normal": [1.0, 0.0]}
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"supports": [{"min": [0.5, 0.5], "max": [0.6, 0.6]}]}, ["supports.0", "holds no particle"]),
+    ({"supports": [{"min": [0.0], "max": [0.1, 0.1]}]}, ["supports.0", "2 coordinates"]),
+    ({"boundaries": [{**WALL, "point": [0.05, 0.0]}]}, ["boundaries.0", "overlaps the symmetry"]),
+    ({"boundaries": [{**WALL, "normal": [0.0, 0.0]}]}, ["boundaries.0.normal", "zero"]),
+    ({"boundaries": [{**WALL, "normal": [1.0, 0.0, 0.0]}]}, ["boundaries.0", "2 components"]),
+    ({"run": {"end_time": 0.1, "gravity": [0.0, -9.81, 0.0]}}, ["run.gravity", "2 components"]),
+    ({"run": {"end_time": 0.1, "gravity": [9.81, 0.0]},
+      "initial_stress": {"surface": 0.1}}, ["initial_stress", "pointing along -y"]),
+    ({"run": {"end_time": 0.1, "gravity": [0.0, -9.81]},
+      "initial_stress": {"surface": 0.05}}, ["initial_stress.surface", "above the ground"]),
+    ({"impactor": {}}, ["impactor", "run.gravity"]),
+    ({"sph": {"spacing": 0.01, "momentum_correction": True}},
+     ["sph.momentum_correction", "kernel_correction"]),
+    ({"bodies": [{"material": "soil", "shape": "disc", "center": [0.0, 0.0]}]},
+     ["bodies.0.radius", "required for shape disc"]),
+    ({"bodies": [{"material": "soil", "shape": "cylinder", "center": [0, 0, 0], "radius": 0.1,
+                  "length": 0.1}]}, ["bodies.0.shape", "3-D only"]),
+    ({"bodies": [{"material": "soil", "shape": "box", "min": [0.0, 0.0], "max": [0.001, 0.1]}]},
+     ["bodies.0", "holds no particle"]),
+    ({"bodies": [{"material": "soil", "shape": "box", "min": [0.0, 0.0], "max": [0.1, 0.1],
+                  "velocity_profile": "cantilever_first_mode"}]}, ["bodies.0.length", "cantilever"]),
+])
+def test_cross_key_problems_are_refused_before_anything_is_built(change, words):
+    """coupling/validate.py: validate_scene alone (no particles, stages or far field are
+    built) refuses each, in one line naming the key."""
+    raw = copy.deepcopy(BASE)
+    raw.update(copy.deepcopy(change))
+    with pytest.raises(SceneError) as err:
+        validate_scene(raw)
+    msg = str(err.value)
+    assert "\n" not in msg
+    for w in words:
+        assert w in msg, msg
+
+
+def test_scene_records_are_typed_and_frozen():
+    """A misspelt attribute or an assignment is an error; an absent option is None."""
+    import dataclasses
+    s = validate_scene(copy.deepcopy(BASE))
+    with pytest.raises(AttributeError):
+        s.sph.spacng
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.sph.spacing = 1.0
+    with pytest.raises(TypeError):
+        s.materials["clay"] = s.materials["soil"]
+    assert s.impactor is None and s.bodies[0].velocity is None
+    assert type(s.sph).__name__ == "Sph" and type(s.bodies[0]).__name__ == "Body"
+    assert s.to_dict()["sph"]["spacing"] == 0.01 and "impactor" not in s.to_dict()
