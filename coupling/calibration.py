@@ -16,6 +16,7 @@ from scipy import sparse
 from scipy.spatial import cKDTree
 
 from core.errors import FarFieldError, PlanError
+from meshes.record import Group
 from meshes.simplex import locate_in_mesh, simplex_gradients
 from sph.kernels import kernel_support
 from sph.stages import MomentumAndEnergy, refresh_ghosts
@@ -176,7 +177,7 @@ def mesh_node_mass(far_field, nodes):
 
 
 def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravity,
-                     interface_groups=("interface",), calibrate=True):
+                     interface_groups=(Group.INTERFACE,), calibrate=True):
     """Build the far field overlapping the SPH particles of ctx in a transition band.
 
     Args:

@@ -1,8 +1,9 @@
 """The effects a scene can call for, declared once, in the order their stages run.
 
 Each effect says when a scene calls for it (`wanted(scene)`) and which stages it adds
-(`stages(model)`, given the model built so far: particles, materials, far field and the
-stages of the effects before it). coupling/build.py walks EFFECTS in order; the plan
+(`stages(model)`, from the Model of coupling/build.py: the scene, its materials, the
+particles, and, built on first use, the pounder, far field and transition band).
+coupling/build.py walks EFFECTS in order; the plan
 (coupling/plan.py) then sorts the stages by phase, keeping this order within a phase, so
 the order here is the order of the terms within each phase (supports after every other
 force, the pounder's motion after the particles' leap-frog, ...).
@@ -63,7 +64,8 @@ def _skin(scene):
 
 
 def _has(kinds):
-    return lambda scene: any(bd.kind in kinds for bd in scene.boundaries)
+    """wanted(scene): SPH bodies and a boundary of one of kinds."""
+    return lambda scene: _sph(scene) and any(bd.kind in kinds for bd in scene.boundaries)
 
 
 def _sph(scene):
@@ -221,7 +223,7 @@ EFFECTS = (
            lambda m: [stages.Gravity(np.array(m.scene.run.gravity))]),
     Effect("lennard_jones_walls", _has(("lennard_jones",)), _lennard_jones),
     Effect("pounder_contact", lambda s: s.impactor is not None, _pounder_contact),
-    Effect("supports", lambda s: bool(s.supports), _supports),
+    Effect("supports", lambda s: _sph(s) and bool(s.supports), _supports),
     # to_fe and fe_step: the band's forces and loads onto the far field, its step
     Effect("band_forces", _coupled, _band_forces),
     Effect("surface_load", lambda s: s.far_field is not None and s.far_field.load is not None,

@@ -40,7 +40,7 @@ def far_field_options(scene):
     ffs = scene.far_field
     options = {"absorbing": None if ffs.absorbing else ()}
     if ffs.rollers is not None:
-        options["rollers"] = tuple((Group(g), ROLLER_AXIS[Group(g)]) for g in ffs.rollers)
+        options["rollers"] = tuple((g, ROLLER_AXIS[Group(g)]) for g in ffs.rollers)
     if ffs.cfl_safety is not None:
         options["cfl_safety"] = ffs.cfl_safety
     return FarFieldOptions(**options)
