@@ -8,7 +8,9 @@ code that wired them, not of the scene.
 
 
 class InputError(ValueError):
-    """Bad input, reported in one line (exit code 2)."""
+    """Bad input, reported in one line (exit code 2); `section` is the scene section a
+    solver's message is about, when the message does not name its key itself."""
+    section = ""
 
 
 class SceneError(InputError):
@@ -22,15 +24,18 @@ class MeshError(InputError):
     group that are not on the mesh boundary, unsupported element types, an unreadable file,
     and invalid generator parameters.
     """
+    section = "far_field"
 
 
 class MaterialError(InputError):
     """Elastic constants are invalid (non-positive modulus or density, nu outside (-1, 1/2))."""
+    section = "far_field"
 
 
 class FarFieldError(InputError):
     """A far-field option or call does not fit the mesh (unknown group, bad roller plane,
     unusable time step, receiver outside the mesh ...)."""
+    section = "far_field"
 
 
 class PlanError(ValueError):

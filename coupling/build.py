@@ -2,8 +2,8 @@
 plan.
 
 The data's way: scene (coupling/scene.py) -> validation (coupling/validate.py) -> Model
-(particles, far field, transition band, pounder: built here, each when an effect first
-asks for it) -> the stages of the effects the scene calls for (coupling/effects.py, in
+(the particles, then the pounder, far field and transition band, each built when an
+effect first asks for it) -> the stages of the effects the scene calls for (coupling/effects.py, in
 their declared order) -> the plan (coupling/plan.py) -> the loop (coupling/loop.py) ->
 outputs (coupling/outputs.py). Building writes nothing (the far-field mesh is generated in
 memory).
@@ -15,7 +15,7 @@ import numpy as np
 from core.stages import StepContext
 
 from .bodies import build_particles, ground_level
-from .effects import CALIBRATION_EFFECTS, band_geometry, wanted_effects
+from .effects import CALIBRATION_EFFECTS, band_geometry, is_coupled, wanted_effects
 from .geostatic import apply_geostatic_stress, geostatic_far_field_stress
 from .materials import resolve_materials
 
@@ -46,7 +46,7 @@ class Model:
     @cached_property
     def band(self):
         """The TransitionBand tying the particles to the far field, or None without both."""
-        if self.particles is None or self.scene.far_field is None:
+        if not is_coupled(self.scene):
             return None
         from .band import near_field_distance
         from .calibration import couple_far_field

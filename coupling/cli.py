@@ -53,7 +53,8 @@ def main(argv=None):
     except InputError as err:
         from mpi4py import MPI
         if MPI.COMM_WORLD.rank == 0:
-            print(f"crater: invalid scene: {err}", file=sys.stderr)
+            where = f"{err.section}: " if err.section else ""
+            print(f"crater: invalid scene: {where}{err}", file=sys.stderr)
         return EXIT_INVALID
     if args.command == "check":
         print(f"scene: {args.scene}" + (f" ({sim.scene.title})" if sim.scene.title else ""))

@@ -150,7 +150,7 @@ def _surface_load(model):
     far_field = model.far_field
     if load.group not in model.mesh.group_names:   # a mesh file: validation could not tell
         from core.errors import MeshError
-        raise MeshError(f"far_field.load.group: the mesh has no group '{load.group}' "
+        raise MeshError(f"load.group: the mesh file has no group '{load.group}' "
                         f"(it has {', '.join(model.mesh.group_names)})")
     direction = np.array(load.direction, dtype=float)
     return [SurfaceLoad(far_field, load.group, direction / np.linalg.norm(direction),
@@ -171,18 +171,19 @@ def _far_field_step(model):
             from core.errors import FarFieldError
             raise FarFieldError(f"receivers.{outside[0]}: the point is outside the far-field "
                                 "mesh (and the scene has no particles)")
-    coupled = model.band is not None
+    coupled = is_coupled(scene)
     return [FarFieldStep(model.far_field, inside, probe, coupled=coupled,
                          subcycle=coupled and scene.far_field.subcycle)]
 
 
-def _coupled(scene):
+def is_coupled(scene):
+    """SPH bodies and a far field: a transition band ties them."""
     return bool(scene.bodies) and scene.far_field is not None
 
 
 def _far_field_on_common_step(scene):
     """The far field limits the common step unless it is coupled and subcycled."""
-    return scene.far_field is not None and not (_coupled(scene) and scene.far_field.subcycle)
+    return scene.far_field is not None and not (is_coupled(scene) and scene.far_field.subcycle)
 
 
 EFFECTS = (
@@ -225,14 +226,14 @@ EFFECTS = (
     Effect("pounder_contact", lambda s: s.impactor is not None, _pounder_contact),
     Effect("supports", lambda s: _sph(s) and bool(s.supports), _supports),
     # to_fe and fe_step: the band's forces and loads onto the far field, its step
-    Effect("band_forces", _coupled, _band_forces),
+    Effect("band_forces", is_coupled, _band_forces),
     Effect("surface_load", lambda s: s.far_field is not None and s.far_field.load is not None,
            _surface_load),
     Effect("far_field_step", lambda s: s.far_field is not None, _far_field_step),
     # integrate
     Effect("leap_frog", _sph, lambda m: [stages.LeapFrog()]),
     Effect("pounder_motion", lambda s: s.impactor is not None, _pounder_motion),
-    Effect("band_kinematics", _coupled, _band_kinematics),   # after the leap-frog it overrides
+    Effect("band_kinematics", is_coupled, _band_kinematics),   # after the leap-frog it overrides
 )
 
 #: the SPH effects whose stages the band calibration runs (neighbours and eq. (18))

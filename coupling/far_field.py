@@ -7,9 +7,8 @@ Stages (phases of core/stages.py):
     fe_step   FarFieldStep       one central-difference step with the forces added this step
 
 The far field is partitioned by dolfinx over the MPI ranks; every rank runs the same loop.
-The scene has been validated (coupling/validate.py); what only the mesh or the solver can
-tell (a mesh generator failing, a receiver outside a mesh file) they raise as their own
-InputError (core/errors.py).
+The scene has been validated (coupling/validate.py); what only the built mesh or solver
+can tell they raise as their own InputError (core/errors.py).
 """
 import math
 from dataclasses import dataclass

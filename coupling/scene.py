@@ -164,7 +164,7 @@ SCHEMA = {
         "width": Key(float, None, "length", positive),    # bar: y in [0, width]
         # groups with rollers (u = 0 normal to them); default: the mesh's symmetry planes
         "rollers": Key(NAMES, None, choices=("symmetry_x0", "symmetry_y0", "sides")),
-        "cfl_safety": Key(float, None, "none", positive),   # on the element CFL step
+        "cfl_safety": Key(float, None, "none", fraction),   # on the element CFL step
         "depth": Key(float, 6.0, "length", positive),
         "radius": Key(float, 4.8, "length", positive),
         "height": Key(float, 6.8, "length", positive),

@@ -4,30 +4,30 @@ scene.py checks each key against SCHEMA (type, unit, range, choices); this modul
 what keys say together: materials complete for their model, bodies complete for their
 shape and inside their walls, vectors of the scene's dimension, gravity where an effect
 needs it, a far field that fits the SPH bodies. Each failure is a SceneError whose one
-line names the key. The builder (coupling/build.py) then only builds: what only the mesh
-or the solvers can tell (a mesh generator failing, a receiver outside a mesh file) they
-raise as their own InputError (core/errors.py).
+line names the key. The builder (coupling/build.py) then only builds: what only a built
+mesh or solver can tell (a gmsh failure, a load group a mesh file lacks, a receiver
+outside the mesh in a scene without particles, a band the mesh does not cover) is raised
+where that part is built, as its layer's InputError (core/errors.py).
 """
+import re
 import warnings
 
 import numpy as np
 
-from core.errors import SceneError
-from meshes.record import Group
+from core.errors import MeshError, SceneError
+from meshes.record import BAR_GROUPS, CRATER_GROUPS, LAMB_GROUPS, Group
 
 from .bodies import fill_body
+from .far_field import INTERFACE_GROUPS
 
 #: the keys each body shape needs
 SHAPE_KEYS = {"box": ("min", "max"), "annulus": ("center", "outer_radius"),
               "disc": ("center", "radius"), "cylinder": ("center", "radius", "length")}
-#: the groups each generated far-field mesh has (meshes/record.py), and those that may
-#: carry rollers there
-MESH_GROUPS = {"crater": {2: (Group.INTERFACE, Group.SYMMETRY_X0, Group.GROUND_SURFACE,
-                              Group.OUTER_BOUNDARY),
-                          3: (Group.INTERFACE, Group.SYMMETRY_X0, Group.SYMMETRY_Y0,
-                              Group.GROUND_SURFACE, Group.OUTER_BOUNDARY)},
-               "lamb": {2: (Group.LOAD, Group.GROUND_SURFACE, Group.OUTER_BOUNDARY)},
-               "bar": {2: (Group.LEFT_END, Group.RIGHT_END, Group.SIDES)}}
+
+
+def _mesh_groups(mesh, dim):
+    """The groups a generated far-field mesh has (meshes/record.py); None for a file."""
+    return {"crater": CRATER_GROUPS.get(dim), "lamb": LAMB_GROUPS, "bar": BAR_GROUPS}.get(mesh)
 
 
 def validate(scene):
@@ -109,8 +109,6 @@ def _check_sections(scene):
             raise SceneError("sph: required when the scene has bodies (sph.spacing)")
         if scene.far_field is None:
             raise SceneError("scene: needs SPH bodies or a [far_field]")
-        if scene.impactor is not None:
-            raise SceneError("impactor: needs SPH bodies to hit")
         return
     if scene.sph.h_min > 1 or scene.sph.h_max < 1:
         raise SceneError("sph.h_min/h_max: need h_min <= 1 <= h_max")
@@ -202,6 +200,8 @@ def _check_initial_stress(scene, x):
 
 def _check_impactor(scene):
     if scene.impactor is not None:
+        if not scene.bodies:
+            raise SceneError("impactor: needs SPH bodies to hit")
         _gravity_down(scene, "impactor")
 
 
@@ -223,7 +223,22 @@ def _check_far_field(scene, x):
         raise SceneError(f"far_field.mesh: {ffs.mesh} is a 2-D mesh")
     if ffs.mesh == "bar" and (ffs.length is None or ffs.width is None):
         raise SceneError("far_field.length, far_field.width: required with mesh = \"bar\"")
-    groups = MESH_GROUPS.get(ffs.mesh, {}).get(dim)
+    if ffs.mesh == "crater":
+        from meshes.crater import check_crater_parameters
+        outer = ffs.outer_size if ffs.outer_size is not None else 4.0 * ffs.element_size
+        try:
+            check_crater_parameters(dim, ffs.radius, ffs.height, ffs.near_field,
+                                    ffs.near_field_radius, ffs.near_field_depth,
+                                    ffs.element_size, outer, ffs.size_growth)
+        except MeshError as err:   # "mesh parameter 'near_field_radius'" -> its scene key
+            raise SceneError(re.sub(r"mesh parameter '(\w+)'", lambda m: "far_field." + {
+                "interface_size": "element_size"}.get(m[1], m[1]), str(err))) from None
+    groups = _mesh_groups(ffs.mesh, dim)
+    if (not scene.bodies and scene.run.gravity is not None and ffs.gravity_preload):
+        _gravity_down(scene, "far_field.gravity_preload")
+        if groups is not None and Group.OUTER_BOUNDARY not in groups:
+            raise SceneError(f"far_field.gravity_preload: the {ffs.mesh} mesh has no outer "
+                             "boundary to hold the preload (set it false)")
     if ffs.rollers is not None:
         for g in ffs.rollers:
             if groups is not None and g not in groups:
@@ -251,9 +266,9 @@ def _check_band(scene, x):
         raise SceneError(f"far_field.element_size: {ffs.element_size:g} m is {ratio:.2g} times "
                          f"the particle spacing {scene.sph.spacing:g} m (the interface needs "
                          "them within a factor of two)")
-    if ffs.mesh not in ("crater", "bar"):
-        raise SceneError("far_field.mesh: SPH bodies with a far field need the crater (or bar) "
-                         "mesh (its near field is where the transition band starts)")
+    if ffs.mesh not in INTERFACE_GROUPS:
+        raise SceneError(f"far_field.mesh: SPH bodies with a far field need a mesh with a near "
+                         f"field where the transition band starts ({', '.join(INTERFACE_GROUPS)})")
     zone, band = band_geometry(scene)
     need = 2.0 * zone + band
     reach = float(near_field_distance(ffs, scene.dimension)(x).max())

@@ -121,6 +121,34 @@ def _classify_2d(model, R, H, r, d, tol) -> dict[Group, list[int]]:
     return out
 
 
+def check_crater_parameters(dim, radius, height, near_field, near_field_radius,
+                            near_field_depth, interface_size, outer_size, size_growth):
+    """Raise MeshError (naming the parameter) unless the crater mesh's parameters fit
+    together (build_crater_mesh's arguments, SI); scene validation calls it too."""
+    if dim not in (2, 3):
+        raise MeshError(f"mesh parameter 'dim' must be 2 or 3, got {dim!r}")
+    if near_field not in ("cylinder", "box"):
+        raise MeshError(f"mesh parameter 'near_field' must be 'cylinder' or 'box', "
+                        f"got {near_field!r}")
+    _positive(radius=radius, height=height, near_field_radius=near_field_radius,
+              near_field_depth=near_field_depth, interface_size=interface_size,
+              outer_size=outer_size, size_growth=size_growth)
+    R, H, r, d = float(radius), float(height), float(near_field_radius), float(near_field_depth)
+    reach = r * math.sqrt(2.0) if (near_field == "box" and dim == 3) else r
+    if reach >= R:
+        raise MeshError(f"mesh parameter 'near_field_radius' ({r} m) leaves no far field "
+                        f"inside radius {R} m")
+    if d >= H:
+        raise MeshError(f"mesh parameter 'near_field_depth' ({d} m) must be less than "
+                        f"height {H} m")
+    if interface_size > outer_size:
+        raise MeshError(f"mesh parameter 'interface_size' ({interface_size} m) exceeds "
+                        f"'outer_size' ({outer_size} m)")
+    if interface_size > 0.5 * min(r, d):
+        raise MeshError(f"mesh parameter 'interface_size' ({interface_size} m) is too coarse "
+                        f"for a near field of {r} m x {d} m")
+
+
 def build_crater_mesh(dim: int = 3, radius: float = 4.8, height: float = 6.8,
                       near_field: str = "cylinder", near_field_radius: float = 1.5,
                       near_field_depth: float = 2.0, interface_size: float = 0.1,
@@ -151,28 +179,9 @@ def build_crater_mesh(dim: int = 3, radius: float = 4.8, height: float = 6.8,
     Raises:
         MeshError: invalid parameters (named) or an invalid generated mesh.
     """
-    if dim not in (2, 3):
-        raise MeshError(f"mesh parameter 'dim' must be 2 or 3, got {dim!r}")
-    if near_field not in ("cylinder", "box"):
-        raise MeshError(f"mesh parameter 'near_field' must be 'cylinder' or 'box', "
-                        f"got {near_field!r}")
-    _positive(radius=radius, height=height, near_field_radius=near_field_radius,
-              near_field_depth=near_field_depth, interface_size=interface_size,
-              outer_size=outer_size, size_growth=size_growth)
+    check_crater_parameters(dim, radius, height, near_field, near_field_radius, near_field_depth,
+                            interface_size, outer_size, size_growth)
     R, H, r, d = float(radius), float(height), float(near_field_radius), float(near_field_depth)
-    reach = r * math.sqrt(2.0) if (near_field == "box" and dim == 3) else r
-    if reach >= R:
-        raise MeshError(f"mesh parameter 'near_field_radius' ({r} m) leaves no far field "
-                        f"inside radius {R} m")
-    if d >= H:
-        raise MeshError(f"mesh parameter 'near_field_depth' ({d} m) must be less than "
-                        f"height {H} m")
-    if interface_size > outer_size:
-        raise MeshError(f"mesh parameter 'interface_size' ({interface_size} m) exceeds "
-                        f"'outer_size' ({outer_size} m)")
-    if interface_size > 0.5 * min(r, d):
-        raise MeshError(f"mesh parameter 'interface_size' ({interface_size} m) is too coarse "
-                        f"for a near field of {r} m x {d} m")
     tol = 1e-7 * max(R, H)
     with gmsh_session("crater") as model:
         occ = model.occ

@@ -1,12 +1,14 @@
 """Every shipped scene, 40 steps with a history row each step, against the histories the
 scenes gave before the architecture was redesigned (tests/scenes/reference/*.csv, written
-by `crater run SCENE --max-steps 40 --set run.output_every=1e-12`).
+at commit 839d759 by `crater run SCENE --max-steps 40 --set run.output_every=1e-12
+--set run.field_output=false`, 2 numba threads).
 
-Reference: those recorded histories. The redesign left the arithmetic of every scene
-unchanged but one: the transition band's calibration now locates particles in the far
-field's cells with the one barycentric formula of meshes/simplex.py (a solve instead of
-the gradients), which moves dr_crater's history by round-off, 1e-11 of each column's
-scale. Each column must agree to 1e-9 of its scale, enough for summation-order round-off
+Reference: those recorded histories. The redesign left the arithmetic of four scenes
+unchanged (bitwise) and moved three by round-off: dr_crater by 1e-11 of a column's scale
+(the band calibration's point location now uses the one barycentric formula of
+meshes/simplex.py, and its weight sensitivity the shared pair helpers of sph/pairs.py),
+elastic_rings and oscillating_plate by 1e-16 (the artificial stress forms its pair
+gradient the shared way). Each column must agree to 1e-9 of its scale, enough for summation-order round-off
 and nothing more: an energy's scale is the run's largest total or kinetic energy, a
 momentum's or impulse's the run's largest sum of |m v| or the largest momentum or impulse
 component (a component that stays zero by symmetry is round-off of that), any other

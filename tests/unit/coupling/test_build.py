@@ -2,12 +2,14 @@
 stages of exactly the effects it calls for, in their declared order within each phase."""
 import copy
 
+from coupling.band import BandForcesToFarField, BandKinematics
 from coupling.build import build_simulation
 from coupling.effects import EFFECTS, wanted_effects
+from coupling.far_field import FarFieldStep, FarFieldTimeStep
 from coupling.impactor import PounderContact, PounderMotion
 from coupling.scene import validate_scene
 from sph import stages
-from tests.helpers import elastic_box
+from tests.helpers import band_column_scene, elastic_box
 
 WALLS = [{"kind": "symmetry", "point": [0.0, 0.0], "normal": [1.0, 0.0]},
          {"kind": "lennard_jones", "point": [0.0, 0.0], "normal": [0.0, 1.0]}]
@@ -72,3 +74,18 @@ def test_one_stage_per_material_in_the_order_of_the_materials():
     stress = sim.plan.find((stages.ElasticStress, stages.TaitPressure))
     assert [type(st) for st in stress] == [stages.ElasticStress, stages.TaitPressure]
     assert sum(st.index.size for st in stress) == sim.particles.n_real
+
+
+def test_a_coupled_scene_orders_the_band_around_the_far_field_step():
+    """The band's forces reach the far field before its step (to_fe, fe_step); the band
+    particles follow it after the leap-frog they must not take; the far field's step
+    limit joins the CFL one unless the far field is subcycled."""
+    for subcycle in (False, True):
+        sim = build_simulation(validate_scene(band_column_scene(
+            0.08, 0.06, 0.5, 0.3, rollers=["sides"], subcycle=subcycle)))
+        kinds = [type(st) for st in sim.plan.stages]
+        assert (kinds.index(stages.CflTimeStep) < kinds.index(BandForcesToFarField)
+                < kinds.index(FarFieldStep) < kinds.index(stages.LeapFrog)
+                < kinds.index(BandKinematics) == len(kinds) - 1)
+        assert (FarFieldTimeStep in kinds) == (not subcycle)
+        assert sim.plan.first(FarFieldStep).subcycle == subcycle and sim.band_report is not None

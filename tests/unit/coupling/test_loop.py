@@ -21,12 +21,17 @@ class Rows:
         self.rows.append(row)
 
 
-def test_the_step_is_the_smallest_limit_and_kick_time_trails_by_half_a_step():
+def test_the_step_is_the_cfl_limit_and_kick_time_trails_by_half_a_step():
+    """Eq. (19) for a body at rest: dt = C_cfl h / c, c = sqrt(M / rho0) (M the P-wave
+    modulus, E = 1e7 Pa, nu = 0.25, rho0 = 1000 kg/m^3); the leap-frog's kick time and
+    interval follow."""
     sim = _sim()
     assert sim.ctx.kick_time == 0.0
     sim.step()
     dt = sim.ctx.dt
-    assert dt == min(sim.ctx.dt_limits.values()) and dt > 0
+    e, nu, rho = 1.0e7, 0.25, 1000.0
+    c = (e * (1 - nu) / ((1 + nu) * (1 - 2 * nu)) / rho) ** 0.5
+    assert dt == pytest.approx(0.3 * 1.2 * 0.02 / c, rel=1e-12)
     sim.step()
     assert sim.ctx.time == pytest.approx(dt + sim.ctx.dt, rel=1e-14)
     assert sim.ctx.kick_time == pytest.approx(sim.ctx.time - 0.5 * sim.ctx.dt, rel=1e-14)

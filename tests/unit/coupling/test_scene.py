@@ -151,3 +151,24 @@ def test_scene_records_are_typed_and_frozen():
     assert s.impactor is None and s.bodies[0].velocity is None
     assert type(s.sph).__name__ == "Sph" and type(s.bodies[0]).__name__ == "Body"
     assert s.to_dict()["sph"]["spacing"] == 0.01 and "impactor" not in s.to_dict()
+
+
+@pytest.mark.parametrize("scene, overrides, words", [
+    ("dr_crater", ["far_field.near_field_radius=10000"], ["far_field.near_field_radius", "no far field"]),
+    ("dr_crater", ["far_field.cfl_safety=3"], ["far_field.cfl_safety", "(0, 1]"]),
+    ("lamb", ["far_field.gravity_preload=true", "run.gravity=[0, 9.81]"],
+     ["far_field.gravity_preload", "pointing along -y"]),
+    ("lamb", ["sph.spacing=0.1", "impactor.velocity=1.0"], ["impactor", "SPH bodies"]),
+    ("lamb", ["far_field.mesh=\"bar\"", "far_field.length=2.0", "far_field.width=1.0",
+              "far_field.load.group=\"sides\"", "far_field.gravity_preload=true",
+              "run.gravity=[0, -9.81]"], ["far_field.gravity_preload", "no outer boundary"]),
+])
+def test_far_field_cross_key_problems_are_refused_before_meshing(scene_path, scene, overrides,
+                                                                 words):
+    """The mesh generator's parameter relations, the solver's CFL range and the preload's
+    needs are checked by validate_scene, naming the scene key, before any mesh is made."""
+    from coupling.scene import load_scene
+    with pytest.raises(SceneError) as err:
+        load_scene(scene_path(scene), overrides)
+    for w in words:
+        assert w in str(err.value), str(err.value)

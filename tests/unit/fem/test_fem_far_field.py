@@ -87,7 +87,6 @@ def test_default_groups_are_plain_names(ff2):
     assert type(ff2.options.rollers[0][0]) is str and type(ff2.options.absorbing[0]) is str
     assert ff2.nodes(meshes.Group.INTERFACE) is ff2.interface
     assert type(ff2.interface.name) is str
-    assert issubclass(FarFieldError, ValueError) and issubclass(MaterialError, ValueError)
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -6,6 +6,7 @@ import itertools
 import numpy as np
 import pytest
 
+import meshes
 from meshes.simplex import (barycentric_coordinates, first_holding_cell, locate_in_mesh,
                             simplex_gradients)
 
@@ -110,3 +111,24 @@ def test_locate_in_mesh_square_and_cube():
     rebuilt = np.einsum("ka,kad->kd", w[:40], cube[tets[cell[:40]]])
     assert np.allclose(rebuilt, inside, rtol=0, atol=1e-14)
     assert np.allclose(w.sum(axis=1)[:40], 1.0) and np.all(w[40:] == 0.0)
+
+
+def test_simplex_gradients_sum_to_zero_and_measures_add_up():
+    """sum_a grad N_a = 0 (partition of unity); the cell measures add up to the area; the
+    gradients differentiate a linear field exactly."""
+    rec = meshes.build_bar_mesh(length=1.0, width=0.2, size=0.05, structured=False)
+    measure, grad = simplex_gradients(rec.points, rec.cells)
+    assert np.abs(grad.sum(axis=1)).max() < 1e-10
+    assert measure.sum() == pytest.approx(0.2, rel=1e-12)
+    f = 3.0 * rec.points[:, 0] - 2.0 * rec.points[:, 1]
+    g = np.einsum("ca,cad->cd", f[rec.cells], grad)
+    assert np.allclose(g, [3.0, -2.0], atol=1e-10)
+
+
+def test_locate_in_mesh_reproduces_linear_fields_and_flags_outside():
+    rec = meshes.build_bar_mesh(length=1.0, width=0.2, size=0.05, structured=False)
+    pts = np.array([[0.123, 0.05], [0.5, 0.17], [0.97, 0.01], [1.5, 0.1]])
+    cell, w = locate_in_mesh(pts, rec.points, rec.cells)
+    assert list(cell[:3] >= 0) == [True] * 3 and cell[3] == -1
+    x = np.einsum("pa,pad->pd", w[:3], rec.points[rec.cells[cell[:3]]])
+    assert np.allclose(x, pts[:3], atol=1e-12)

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 from scipy import sparse
 
+from coupling.calibration import build_neighbours
 from sph.kernels import CUBIC_SPLINE, KERNEL_IDS
+from sph.stages import MomentumAndEnergy
 from sph.stress_weights import compute_stress_weight_sensitivity, lattice_traction_factor
 from tests.helpers import simulation
 
@@ -23,17 +25,6 @@ def _block(dim, spacing=0.02, side=0.3, kernel="cubic_spline", smoothing_ratio=1
     }
 
 
-def _stage(sim, name):
-    return next(st for st in sim.plan.stages if st.name == name)
-
-
-def _build_neighbours(sim):
-    for st in sim.plan.stages:
-        if st.phase == "neighbours":
-            st(sim.ctx)
-    _stage(sim, "RefreshGhosts")(sim.ctx)
-
-
 @pytest.mark.parametrize("dim,kernel", [(2, "cubic_spline"), (2, "wendland_c2"),
                                         (3, "cubic_spline")])
 def test_sensitivity_times_the_weights_is_the_unit_stress_force(dim, kernel):
@@ -50,10 +41,10 @@ def test_sensitivity_times_the_weights_is_the_unit_stress_force(dim, kernel):
     ps.p[:n] = -1.0
     ps.s[:n] = 0.0
     ps.v[:n] = 0.0
-    _build_neighbours(sim)
+    build_neighbours(sim.ctx, sim.plan.stages)
     assert ps.n_ghost > 0
     ps.v_pred[:] = 0.0
-    _stage(sim, "MomentumAndEnergy")(ctx)
+    sim.plan.first(MomentumAndEnergy)(ctx)
     G = ps.m[:n, None] * ps.dv_dt[:n, :dim]
 
     nt = ps.n_total
@@ -77,7 +68,7 @@ def test_lattice_traction_factor_of_the_cubic_spline_at_1_2_dx():
     b = []
     for spacing, side in ((0.02, 0.4), (0.01, 0.2)):
         sim = simulation(_block(2, spacing=spacing, side=side))
-        _build_neighbours(sim)
+        build_neighbours(sim.ctx, sim.plan.stages)
         b.append(lattice_traction_factor(CUBIC_SPLINE, sim.particles))
     assert b[0] == pytest.approx(0.9908, abs=5e-5)
     assert b[1] == pytest.approx(b[0], rel=1e-12)

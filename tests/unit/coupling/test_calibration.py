@@ -1,5 +1,5 @@
-"""The transition band's geometry and calibration pieces (coupling/calibration.py,
-coupling/least_squares.py, meshes/simplex.py), each against its definition."""
+"""The transition band's calibration pieces (coupling/calibration.py,
+coupling/least_squares.py), each against its definition."""
 import numpy as np
 import pytest
 from scipy import sparse
@@ -8,34 +8,13 @@ import meshes
 from coupling.calibration import (boundary_equations, calibrate_band_weights,
                                   fe_unit_stress_matrix, unit_stress_forces)
 from coupling.least_squares import min_norm_solution, spd_solver
-from meshes.simplex import locate_in_mesh, simplex_gradients
+from sph.stages import MomentumAndEnergy
 from sph.stress_weights import lattice_traction_factor
 from tests.helpers import elastic_column, simulation
 
 
 def _mesh():
     return meshes.build_bar_mesh(length=1.0, width=0.2, size=0.05, structured=False)
-
-
-def test_simplex_gradients_sum_to_zero_and_measures_add_up():
-    """sum_a grad N_a = 0 (partition of unity); the cell measures add up to the area; the
-    gradients differentiate a linear field exactly."""
-    rec = _mesh()
-    measure, grad = simplex_gradients(rec.points, rec.cells)
-    assert np.abs(grad.sum(axis=1)).max() < 1e-10
-    assert measure.sum() == pytest.approx(0.2, rel=1e-12)
-    f = 3.0 * rec.points[:, 0] - 2.0 * rec.points[:, 1]
-    g = np.einsum("ca,cad->cd", f[rec.cells], grad)
-    assert np.allclose(g, [3.0, -2.0], atol=1e-10)
-
-
-def test_locate_in_mesh_reproduces_linear_fields_and_flags_outside():
-    rec = _mesh()
-    pts = np.array([[0.123, 0.05], [0.5, 0.17], [0.97, 0.01], [1.5, 0.1]])
-    cell, w = locate_in_mesh(pts, rec.points, rec.cells)
-    assert list(cell[:3] >= 0) == [True] * 3 and cell[3] == -1
-    x = np.einsum("pa,pad->pd", w[:3], rec.points[rec.cells[cell[:3]]])
-    assert np.allclose(x, pts[:3], atol=1e-12)
 
 
 def test_boundary_equations_keep_interior_interface_and_roller_tangents():
@@ -141,8 +120,7 @@ def test_lattice_traction_factor_is_the_free_end_traction_of_a_unit_stress():
     sim = simulation(elastic_column(length=0.6, width=0.08, spacing=0.02))
     ps = sim.particles
     G = unit_stress_forces(sim.ctx, sim.plan.stages)
-    from sph.stages import MomentumAndEnergy
-    kernel = next(st for st in sim.plan.stages if isinstance(st, MomentumAndEnergy)).kernel
+    kernel = sim.plan.first(MomentumAndEnergy).kernel
     b = lattice_traction_factor(kernel, ps)
     top = ps.x[:ps.n_real, 1] > 0.45
     assert 0.98 < b < 1.0
