@@ -16,10 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.stages import Stage
-from meshes.record import Group
-
-#: the axis normal to each group that may carry rollers (u_axis = 0 there)
-ROLLER_AXIS = {Group.SYMMETRY_X0: 0, Group.SYMMETRY_Y0: 1, Group.SIDES: 1}
+from meshes.record import ROLLER_AXIS, Group
 #: the mesh's boundary inside the SPH region, where the transition band starts
 INTERFACE_GROUPS = {"crater": (Group.INTERFACE,), "bar": (Group.RIGHT_END,)}
 
@@ -39,7 +36,7 @@ def far_field_options(scene):
     ffs = scene.far_field
     options = {"absorbing": None if ffs.absorbing else ()}
     if ffs.rollers is not None:
-        options["rollers"] = tuple((g, ROLLER_AXIS[Group(g)]) for g in ffs.rollers)
+        options["rollers"] = tuple((g, ROLLER_AXIS[g]) for g in ffs.rollers)
     if ffs.cfl_safety is not None:
         options["cfl_safety"] = ffs.cfl_safety
     return FarFieldOptions(**options)

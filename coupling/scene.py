@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 from core.errors import SceneError
+from meshes.record import ROLLER_AXIS
 
 # unit kind -> factor to SI for a scene in mm-s-tonne (length mm, time s, mass tonne)
 MM_S_TONNE = {
@@ -163,7 +164,7 @@ SCHEMA = {
         "length": Key(float, None, "length", positive),   # bar: x in [0, length]
         "width": Key(float, None, "length", positive),    # bar: y in [0, width]
         # groups with rollers (u = 0 normal to them); default: the mesh's symmetry planes
-        "rollers": Key(NAMES, None, choices=("symmetry_x0", "symmetry_y0", "sides")),
+        "rollers": Key(NAMES, None, choices=tuple(ROLLER_AXIS)),
         "cfl_safety": Key(float, None, "none", fraction),   # on the element CFL step
         "depth": Key(float, 6.0, "length", positive),
         "radius": Key(float, 4.8, "length", positive),

@@ -25,13 +25,13 @@ from fem.assembly import Discretisation, assemble_vector
 from fem.material import ElasticMaterial
 from fem.options import FarFieldOptions
 from meshes.quality import check_mesh
-from meshes.record import Group, MeshRecord
+from meshes.record import ROLLER_AXIS, Group, MeshRecord
 
 #: The facet group that the gravity preload holds vertically (not a mesh group).
 SUPPORT_GROUP = "__support_bottom"
 
 #: The rollers of FarFieldOptions(rollers=None): symmetry planes and their normal axes.
-DEFAULT_ROLLERS = ((Group.SYMMETRY_X0, 0), (Group.SYMMETRY_Y0, 1))
+DEFAULT_ROLLERS = tuple((g, ROLLER_AXIS[g]) for g in (Group.SYMMETRY_X0, Group.SYMMETRY_Y0))
 
 
 def resolve(rec: MeshRecord, opts: FarFieldOptions):

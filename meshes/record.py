@@ -43,6 +43,9 @@ class Group(enum.StrEnum):
     SIDES = "sides"
 
 
+#: The axis normal to each axis-aligned plane group, where rollers (u_axis = 0) may act.
+ROLLER_AXIS: Mapping[str, int] = {Group.SYMMETRY_X0: 0, Group.SYMMETRY_Y0: 1, Group.SIDES: 1}
+
 #: Groups that a crater far-field mesh must carry, by dimension.
 CRATER_GROUPS: Mapping[int, tuple[str, ...]] = {
     2: (Group.FAR_FIELD, Group.INTERFACE, Group.SYMMETRY_X0, Group.GROUND_SURFACE,
