@@ -2,6 +2,7 @@
 
     crater run SCENE.toml [-o OUTDIR] [--set key.path=value ...] [--max-steps N]
     crater check SCENE.toml [--set ...]
+    crater study SCENE.toml --vary key.path=v1,v2,... [--vary ...] [--set ...] [-o DIR]
 
 Exit codes: 0 done; 2 the scene is invalid (one line, nothing written); 3 the run became
 numerically unstable (the message names step, time, particle and quantity; the outputs up
@@ -28,6 +29,15 @@ def _parser():
     c = sub.add_parser("check", help="validate a scene and print its plan; run nothing")
     c.add_argument("scene")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    s = sub.add_parser("study", help="run a scene at several values of its keys: accuracy "
+                                     "against cost (coupling/study.py)")
+    s.add_argument("scene")
+    s.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="the values of a key to run (several --vary: every combination)")
+    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a key fixed in every variant")
+    s.add_argument("-o", "--outdir", default=None, help="study folder (default runs/SCENE_study)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
@@ -47,6 +57,8 @@ def main(argv=None):
     warnings.formatwarning = _format_warning
     args = _parser().parse_args(argv)
     from core.errors import InputError
+    if args.command == "study":
+        return study(args)
     t0 = time.perf_counter()
     try:
         sim = build(args.scene, args.set)
@@ -67,6 +79,25 @@ def main(argv=None):
         print(f"built in {time.perf_counter() - t0:.1f} s")
         return EXIT_OK
     return run(sim, args)
+
+
+def study(args):
+    """`crater study`: exit 0 when the study ran (its variants' own outcomes are in
+    study.csv), 2 when a variant's scene is invalid or the folder holds another study."""
+    from core.errors import InputError
+
+    from .study import parse_vary, run_study
+    outdir = args.outdir or os.path.join(
+        "runs", os.path.splitext(os.path.basename(args.scene))[0] + "_study")
+    try:
+        vary = parse_vary(args.vary)
+        rows = run_study(args.scene, vary, args.set, outdir, progress=not args.quiet)
+    except InputError as err:
+        print(f"crater: invalid study: {err}", file=sys.stderr)
+        return EXIT_INVALID
+    done = sum(r["status"] == "done" for r in rows)
+    print(f"study: {done} of {len(rows)} variants done; {outdir}/study.md, study.csv")
+    return EXIT_OK
 
 
 def run(sim, args):

@@ -1,0 +1,287 @@
+"""`crater study`: a scene run at several values of its keys, the answer against its cost.
+
+    crater study SCENE --vary KEY=V1,V2,... [--vary ...] [--set KEY=VALUE ...] [-o DIR]
+
+Each variant (the product of the --vary lists, the first list slowest) is a `crater run`
+of its own process, in DIR/vNN/, so that its wall time and peak memory are its own; a study
+started again in the same DIR resumes, running only the variants without a finished
+summary. DIR receives:
+- study.json: the scene, the lists and the fixed --set values (what makes DIR this study);
+- study.csv: a row per variant: the varied values, status, particles, far-field nodes,
+  steps, wall time, peak memory and every number of its summary;
+- study.md: the table, and for a size key (sph.spacing, far_field.element_size) varied
+  alone, each quantity's Richardson extrapolation and GCI (coupling/convergence.py) with
+  what halving its error would cost;
+- study_QUANTITY.png (each quantity against the varied key, with its extrapolation) and
+  study_cost.png (estimated error against wall time, log-log, the Pareto front marked).
+Field output (VTU, XDMF) is off in the variants unless --set run.field_output=true.
+"""
+import csv
+import itertools
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+from core.errors import SceneError
+
+from .convergence import cost_exponent, cost_to_halve_error, pareto_front, richardson
+
+#: keys that are a discretisation size h (a study over one of them is a convergence study)
+SIZE_KEYS = ("sph.spacing", "far_field.element_size")
+#: summary numbers reported per variant, before the receivers' PPVs
+QUANTITIES = ("crater_depth", "energy_error", "momentum_error")
+
+
+def parse_vary(texts):
+    """['KEY=V1,V2', ...] -> [(KEY, [V1, V2]), ...] (values kept as TOML text)."""
+    out = []
+    for text in texts:
+        key, sep, values = text.partition("=")
+        vals = [v.strip() for v in values.split(",") if v.strip()]
+        if not sep or not key.strip() or not vals:
+            raise SceneError(f"--vary {text}: expected KEY=V1,V2,...")
+        if any(k == key.strip() for k, _ in out):
+            raise SceneError(f"--vary {key.strip()}: given twice")
+        out.append((key.strip(), vals))
+    if not out:
+        raise SceneError("study: needs at least one --vary KEY=V1,V2,...")
+    return out
+
+
+def variants(vary):
+    """The product of the lists: [{KEY: VALUE, ...}, ...], the first key slowest."""
+    keys = [k for k, _ in vary]
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(v for _, v in vary))]
+
+
+def check_variants(scene_path, vary, fixed):
+    """Validate the scene at every variant before anything runs (SceneError naming the
+    variant)."""
+    from .scene import load_scene
+    for k, values in enumerate(variants(vary)):
+        try:
+            load_scene(scene_path, list(fixed) + [f"{key}={v}" for key, v in values.items()])
+        except SceneError as err:
+            raise SceneError(f"variant {k} ({_label(values)}): {err}") from None
+
+
+def _label(values):
+    return ", ".join(f"{k}={v}" for k, v in values.items())
+
+
+def _run_variant(scene_path, values, fixed, outdir):
+    """Run one variant as `crater run` in a process of its own; (exit code, wall [s], peak
+    resident memory [MiB])."""
+    sets = ["run.field_output=false"] + list(fixed) + [f"{k}={v}" for k, v in values.items()]
+    cmd = [sys.executable, "-m", "coupling", "run", scene_path, "-o", outdir,
+           "--quiet"] + [a for s in sets for a in ("--set", s)]
+    t0 = time.perf_counter()
+    with open(os.path.join(outdir + ".log"), "w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+        _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return proc.returncode, time.perf_counter() - t0, usage.ru_maxrss / 1024.0
+
+
+def _done(outdir):
+    path = os.path.join(outdir, "summary.json")
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        summary = json.load(f)
+    return summary if summary.get("status") == "done" else None
+
+
+def run_study(scene_path, vary, fixed, outdir, progress=True):
+    """Run (or resume) the study; returns the rows of study.csv. Raises SceneError when a
+    variant is invalid or DIR holds another study."""
+    manifest = {"scene": os.path.abspath(scene_path), "vary": [[k, list(v)] for k, v in vary],
+                "set": list(fixed)}
+    path = os.path.join(outdir, "study.json")
+    if os.path.exists(path):
+        with open(path) as f:
+            if json.load(f) != manifest:
+                raise SceneError(f"{outdir}: holds another study (study.json differs); "
+                                 "choose another -o")
+    elif os.path.isdir(outdir) and os.listdir(outdir):
+        raise SceneError(f"{outdir}: exists and is not a study folder; choose another -o")
+    check_variants(scene_path, vary, fixed)   # before anything is written
+    os.makedirs(outdir, exist_ok=True)
+    with open(path, "w") as f:
+        json.dump(manifest, f, indent=2)
+    todo = variants(vary)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(todo), unit="variant", dynamic_ncols=True)
+    rows = []
+    for k, values in enumerate(todo):
+        vdir = os.path.join(outdir, f"v{k:02d}")
+        meta_path = vdir + ".json"
+        summary = _done(vdir)
+        if summary is not None and os.path.exists(meta_path):
+            with open(meta_path) as f:
+                meta = json.load(f)
+        else:
+            if bar is not None:
+                bar.set_postfix_str(_label(values))
+            code, wall, memory = _run_variant(scene_path, values, fixed, vdir)
+            meta = {"exit_code": code, "process_seconds": wall, "peak_memory_mib": memory}
+            with open(meta_path, "w") as f:
+                json.dump(meta, f)
+            summary = _done(vdir)
+        rows.append(_row(k, values, meta, summary, vdir))
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    write_outputs(outdir, vary, rows)
+    return rows
+
+
+def _row(k, values, meta, summary, vdir):
+    row = {"variant": f"v{k:02d}", **values,
+           "status": "done" if summary is not None else _status(meta["exit_code"], vdir),
+           "peak_memory_mib": round(meta["peak_memory_mib"], 1),
+           "process_seconds": round(meta["process_seconds"], 2)}
+    if summary is None:
+        return row
+    row.update({key: summary[key] for key in ("particles", "fem_nodes", "steps", "wall_time_s")})
+    for q in QUANTITIES:
+        row[q] = summary.get(q)
+    for name, v in summary.get("ppv", {}).items():
+        row[f"ppv_{name}"] = v
+    return row
+
+
+def _status(code, vdir):
+    return {2: "invalid", 3: "unstable"}.get(code, f"failed (exit {code}, {vdir}.log)")
+
+
+def numeric_columns(rows):
+    """The answers (crater depth, PPVs; not the budgets' errors, which are no answer to
+    converge) that every finished row has as a number."""
+    done = [r for r in rows if r["status"] == "done"]
+    if not done:
+        return []
+    cols = [c for c in done[0] if c == "crater_depth" or c.startswith("ppv_")]
+    return [c for c in cols if all(isinstance(r.get(c), (int, float)) for r in done)]
+
+
+def write_outputs(outdir, vary, rows):
+    """study.csv, study.md and the plots."""
+    columns = []
+    for r in rows:
+        columns += [c for c in r if c not in columns]
+    with open(os.path.join(outdir, "study.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=columns)
+        w.writeheader()
+        w.writerows(rows)
+    with open(os.path.join(outdir, "study.json")) as f:
+        scene = os.path.basename(json.load(f)["scene"])
+    lines = [f"# Study of {scene}", "", "| " + " | ".join(columns) + " |",
+             "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(_cell(r.get(c, "")) for c in columns) + " |" for r in rows]
+    analysis = convergence_lines(vary, rows)
+    lines += [""] + analysis
+    with open(os.path.join(outdir, "study.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    plot_study(outdir, vary, rows)
+    return analysis
+
+
+def _cell(v):
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+def _size_study(vary, rows):
+    """(key, [(h, row), ...]) when one size key alone is varied, else None."""
+    if len(vary) != 1 or vary[0][0] not in SIZE_KEYS:
+        return None
+    key = vary[0][0]
+    runs = [(float(r[key]), r) for r in rows if r["status"] == "done"]
+    return key, sorted(runs, key=lambda t: t[0])
+
+
+def convergence_lines(vary, rows):
+    """The convergence section of study.md: per quantity, its extrapolation, GCI and the
+    cost of halving the error; or why there is none."""
+    study = _size_study(vary, rows)
+    if study is None:
+        return ["No convergence analysis: it needs one size key (" + ", ".join(SIZE_KEYS)
+                + ") varied alone; the table above is a sensitivity study."]
+    key, runs = study
+    if len({h for h, _ in runs}) < 3:
+        return [f"No convergence analysis: it needs three finished runs at distinct {key}."]
+    h = [x for x, _ in runs]
+    wall = [r["wall_time_s"] for _, r in runs]
+    k = cost_exponent(h, wall)
+    out = [f"## Convergence in {key}", "",
+           f"Richardson extrapolation from the three finest runs ({', '.join(f'{x:g}' for x in h[:3])};"
+           f" Celik et al. 2008, GCI with safety factor 1.25). The wall time grows as "
+           f"{key}^-{k:.2f}.", ""]
+    for q in numeric_columns(rows):
+        conv = richardson(h, [r[q] for _, r in runs])
+        finest = runs[0][1]
+        if math.isnan(conv.order):
+            out.append(f"- **{q}** = {conv.f[0]:.4g}: " + "; ".join(conv.warnings) + ".")
+            continue
+        sentence = (f"- **{q}** = {conv.f[0]:.4g} +- {conv.error_bar:.2g} (GCI {100 * conv.gci:.1f}%;"
+                    f" extrapolated {conv.extrapolated:.4g}, observed order {conv.order:.2f}); the"
+                    f" finest run ({key} = {h[0]:g}) took {finest['wall_time_s']:.0f} s; halving its"
+                    f" error would cost about {cost_to_halve_error(conv, finest['wall_time_s'], k):.0f} s")
+        if conv.warnings:
+            sentence += ". Not an error bar: " + "; ".join(conv.warnings)
+        out.append(sentence + ".")
+    return out
+
+
+def plot_study(outdir, vary, rows):
+    """Each quantity against the first varied key; the error-cost plane of a size study."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    key = vary[0][0]
+    done = [r for r in rows if r["status"] == "done"]
+    try:
+        xs = [float(r[key]) for r in done]
+    except ValueError:
+        return
+    study = _size_study(vary, rows)
+    errors = {}
+    for q in numeric_columns(rows):
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.plot(xs, [r[q] for r in done], "o-", label=q)
+        if study is not None and len({h for h, _ in study[1]}) >= 3:
+            conv = richardson([h for h, _ in study[1]], [r[q] for _, r in study[1]])
+            if not math.isnan(conv.order):
+                ax.axhline(conv.extrapolated, ls="--", color="k",
+                           label=f"extrapolated (order {conv.order:.2f})")
+                errors[q] = [(r["wall_time_s"], conv.error_of(r[q])) for _, r in study[1]]
+        ax.set_xlabel(f"{key} (in the scene's units)")
+        ax.set_ylabel(q)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(os.path.join(outdir, f"study_{q}.png"), dpi=100)
+        plt.close(fig)
+    if errors:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for q, pts in errors.items():
+            pts = [(c, e) for c, e in pts if e > 0]
+            if not pts:
+                continue
+            line, = ax.loglog([c for c, _ in pts], [e for _, e in pts], "o", label=q)
+            front = [pts[i] for i in pareto_front(pts)]
+            ax.loglog([c for c, _ in front], [e for _, e in front], "-", color=line.get_color())
+        ax.set_xlabel("wall time [s]")
+        ax.set_ylabel("error against the extrapolation")
+        ax.set_title("Error against cost (lines: Pareto fronts)")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(os.path.join(outdir, "study_cost.png"), dpi=100)
+        plt.close(fig)
