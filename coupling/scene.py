@@ -92,6 +92,9 @@ BODY_KEYS = {
     "tip_velocity": Key(float, 0.0, "velocity"),
     "clamp_x": Key(float, 0.0, "length"),
     "length": Key(float, None, "length", positive),
+    # "near_field": a cylinder's radius and length (and its bottom) derived from the far
+    # field's near field and the band margin, in whole spacings (coupling/validate.py)
+    "extent": Key(str, None, choices=("near_field",)),
 }
 BOUNDARY_KEYS = {
     "kind": Key(str, REQUIRED, choices=("symmetry", "no_slip", "lennard_jones")),
@@ -155,7 +158,8 @@ SCHEMA = {
         "mesh": Key(str, "crater", choices=("crater", "lamb", "bar", "file")),
         "mesh_file": Key(str, None),
         "material": Key(str, REQUIRED),
-        "element_size": Key(float, REQUIRED, "length", positive),
+        # default with SPH bodies: the particle spacing (it follows sph.spacing)
+        "element_size": Key(float, None, "length", positive),
         "outer_size": Key(float, None, "length", positive),
         "size_growth": Key(float, 0.3, "none", positive),
         "absorbing": Key(bool, True),
@@ -399,7 +403,8 @@ def validate_scene(raw):
     if units not in UNIT_SYSTEMS:
         raise SceneError(f"units: '{units}' is not one of {', '.join(UNIT_SYSTEMS)}")
     scene = _validate_table("", raw, SCHEMA, units)
-    from .validate import validate   # what keys say together (materials, geometry)
+    from .validate import derive, validate   # what keys say together (materials, geometry)
+    scene = derive(scene)
     validate(scene)
     return scene
 

@@ -9,6 +9,8 @@ mesh or solver can tell (a gmsh failure, a load group a mesh file lacks, a recei
 outside the mesh in a scene without particles, a band the mesh does not cover) is raised
 where that part is built, as its layer's InputError (core/errors.py).
 """
+import dataclasses
+import math
 import re
 import warnings
 
@@ -28,6 +30,48 @@ SHAPE_KEYS = {"box": ("min", "max"), "annulus": ("center", "outer_radius"),
 def _mesh_groups(mesh, dim):
     """The groups a generated far-field mesh has (meshes/record.py); None for a file."""
     return {"crater": CRATER_GROUPS.get(dim), "lamb": LAMB_GROUPS, "bar": BAR_GROUPS}.get(mesh)
+
+
+def derive(scene):
+    """The scene with the values that follow other keys filled in (SI):
+    far_field.element_size, when not given, is the particle spacing; a body with
+    extent = "near_field" (a cylinder about the vertical axis) reaches the crater far
+    field's near field plus the band margin (two zones and the band, coupling/effects.py's
+    band_geometry), its radius and length rounded up to whole spacings so that its lattice
+    meets the symmetry planes, its bottom (center and clipping min) at -length."""
+    ffs = scene.far_field
+    if ffs is not None and ffs.element_size is None:
+        if not scene.bodies or scene.sph is None:
+            raise SceneError("far_field.element_size: required without SPH bodies")
+        ffs = dataclasses.replace(ffs, element_size=scene.sph.spacing)
+        scene = dataclasses.replace(scene, far_field=ffs)
+    bodies = []
+    for b, body in enumerate(scene.bodies):
+        if body.extent == "near_field":
+            body = _near_field_body(scene, body, f"bodies.{b}")
+        bodies.append(body)
+    return dataclasses.replace(scene, bodies=tuple(bodies))
+
+
+def _near_field_body(scene, body, where):
+    from .effects import band_geometry
+    ffs = scene.far_field
+    if ffs is None or ffs.mesh != "crater" or ffs.near_field != "cylinder":
+        raise SceneError(f"{where}.extent: \"near_field\" needs a crater far field with a "
+                         "cylindrical near field")
+    if body.shape != "cylinder" or body.center is None or len(body.center) != 3:
+        raise SceneError(f"{where}.extent: \"near_field\" is for a cylinder with a center "
+                         "[x, y, z_bottom]")
+    dx = scene.sph.spacing
+    zone, band = band_geometry(scene)
+    margin = 2.0 * zone + band
+
+    def whole(length):
+        return dx * math.ceil(length / dx - 1e-9)
+    radius, length = whole(ffs.near_field_radius + margin), whole(ffs.near_field_depth + margin)
+    lo = None if body.min is None else (*body.min[:2], -length)
+    return dataclasses.replace(body, radius=radius, length=length,
+                               center=(*body.center[:2], -length), min=lo)
 
 
 def validate(scene):

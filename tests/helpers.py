@@ -1,6 +1,5 @@
 """Shared by the tests: build and run scenes given as dictionaries."""
 import copy
-import math
 import subprocess
 import sys
 
@@ -14,17 +13,6 @@ def crater(*args, cwd):
     (tests/conftest.py puts this checkout on the subprocess's path)."""
     return subprocess.run([sys.executable, "-m", "coupling", *args], cwd=cwd, capture_output=True,
                           text=True, timeout=600)
-
-
-def crater_overrides(spacing=250.0):
-    """`--set` values (key=value) for scenes/dr_crater.toml at a coarser spacing [mm]: the
-    far field's elements the same size, the SPH cylinder a kernel support, the band and a
-    kernel support (12 spacings) beyond the 1200 mm x 1500 mm near field, in whole spacings."""
-    radius = spacing * math.ceil((1200 + 12 * spacing) / spacing)
-    depth = spacing * math.ceil((1500 + 12 * spacing) / spacing)
-    return [f"sph.spacing={spacing}", f"far_field.element_size={spacing}",
-            f"bodies.0.radius={radius}", f"bodies.0.length={depth}",
-            f"bodies.0.center=[0,0,{-depth}]", f"bodies.0.min=[0,0,{-depth}]"]
 
 
 def set_args(overrides):

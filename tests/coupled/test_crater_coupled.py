@@ -13,7 +13,7 @@ import math
 import pytest
 
 from tests.coupled.test_coupled_section import SECTION
-from tests.helpers import crater, crater_overrides, set_args, simulation
+from tests.helpers import crater, set_args, simulation
 from coupling.impactor import PounderMotion
 
 
@@ -51,7 +51,7 @@ def test_crater_scene_at_test_resolution(tmp_path, scene_path):
     report peak velocities; `crater check` reports the 3-D band calibrated (a uniform
     stress an equilibrium to 1e-10 of the band force, from about 0.1)."""
     args = [scene_path("dr_crater"),
-            *set_args(crater_overrides(250.0) + ["run.end_time=0.1"])]
+            *set_args(["sph.spacing=250"] + ["run.end_time=0.1"])]
     r = crater("check", *args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     line = next(x for x in r.stdout.splitlines() if "uniform-stress imbalance" in x)

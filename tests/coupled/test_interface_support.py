@@ -15,7 +15,6 @@ from coupling.calibration import build_neighbours
 from sph.rates import compute_shepard_sum
 from sph.stages import MomentumAndEnergy
 from tests.coupled.test_band_column import DX, L, SPH_START, coupled_column
-from tests.helpers import crater_overrides
 
 
 def shepard(sim):
@@ -48,7 +47,7 @@ def test_crater_scene_interface_keeps_a_full_support(scene_path):
     """dr_crater at 250 mm: every particle within a kernel support of the far field's
     interface (the near-field hole) or inside the band, and a support or more below the
     ground and from the SPH block's outer faces, has S within 5% of 1."""
-    scene = load_scene(scene_path("dr_crater"), crater_overrides(250.0))
+    scene = load_scene(scene_path("dr_crater"), ["sph.spacing=250"])
     radius, depth = scene.bodies[0].radius, scene.bodies[0].length   # [m]
     sim = build_simulation(scene)
     s = shepard(sim)

@@ -12,9 +12,9 @@ import sys
 import numpy as np
 import pytest
 
-from tests.helpers import crater_overrides, set_args
+from tests.helpers import set_args
 
-OVERRIDES = set_args(crater_overrides(250.0) + ["run.end_time=0.15"])
+OVERRIDES = set_args(["sph.spacing=250"] + ["run.end_time=0.15"])
 
 
 def history(path):

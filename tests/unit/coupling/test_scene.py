@@ -172,3 +172,35 @@ def test_far_field_cross_key_problems_are_refused_before_meshing(scene_path, sce
         load_scene(scene_path(scene), overrides)
     for w in words:
         assert w in str(err.value), str(err.value)
+
+
+@pytest.mark.parametrize("spacing", [250.0, 150.0, 100.0, 75.0, 60.0, 48.0, 36.0])
+def test_the_crater_scene_follows_its_spacing(scene_path, spacing):
+    """sph.spacing alone gives a valid dr_crater: the far-field elements take the spacing,
+    the SPH cylinder reaches the near field plus the band margin (12 spacings) in whole
+    spacings (36 mm used to be refused: a hand-computed radius put a particle on the
+    symmetry plane)."""
+    from coupling.scene import load_scene
+    s = load_scene(scene_path("dr_crater"), [f"sph.spacing={spacing}"])
+    dx = s.sph.spacing
+    body, ffs = s.bodies[0], s.far_field
+    assert ffs.element_size == dx
+    for size, near in ((body.radius, ffs.near_field_radius), (body.length, ffs.near_field_depth)):
+        assert size / dx == pytest.approx(round(size / dx), abs=1e-9)
+        assert near + 12 * dx - 1e-9 <= size < near + 13 * dx
+    assert body.center == (0.0, 0.0, -body.length) and body.min == (0.0, 0.0, -body.length)
+    s = load_scene(scene_path("dr_crater"), [f"sph.spacing={spacing}",
+                                             f"far_field.element_size={1.5 * spacing}"])
+    assert s.far_field.element_size == pytest.approx(1.5e-3 * spacing)
+
+
+def test_derived_keys_are_refused_where_they_cannot_be_derived(scene_path):
+    from coupling.scene import load_scene
+    with pytest.raises(SceneError, match="far_field.element_size: required without SPH"):
+        validate_scene({"dimension": 2, "run": {"end_time": 0.1},
+                        "materials": copy.deepcopy(BASE["materials"]),
+                        "far_field": {"mesh": "lamb", "material": "soil"}})
+    with pytest.raises(SceneError, match="bodies.0.extent"):
+        load_scene(scene_path("dr_crater"), ["bodies.0.shape=\"box\""])
+    with pytest.raises(SceneError, match="bodies.0.extent"):
+        load_scene(scene_path("dr_crater"), ["far_field.near_field=\"box\""])
