@@ -100,6 +100,23 @@ def study(args):
     return EXIT_OK
 
 
+def stage_shares(seconds, least=0.01):
+    """'A 41%, B 22%, ..., others 3%': each stage's share of the stages' wall time, largest
+    first, those under `least` summed as others."""
+    total = sum(seconds.values())
+    if total <= 0:
+        return "no time measured"
+    parts, rest = [], 0.0
+    for name, t in sorted(seconds.items(), key=lambda kv: -kv[1]):
+        if t / total >= least:
+            parts.append(f"{name} {100 * t / total:.0f}%")
+        else:
+            rest += t
+    if rest:
+        parts.append(f"others {100 * rest / total:.0f}%")
+    return ", ".join(parts)
+
+
 def run(sim, args):
     from core.errors import RunUnstable
 
@@ -128,6 +145,7 @@ def run(sim, args):
               f"{wall:.1f} s on {summary['ranks']} rank(s); energy error "
               f"{summary['energy_error']:.2e}, momentum error "
               f"{'not tracked' if mom is None else f'{mom:.2e}'}; outputs in {outdir}")
+        print("stages: " + stage_shares(summary["stage_seconds"]))
     return EXIT_OK
 
 

@@ -59,12 +59,20 @@ class Simulation:
         self.band_report = None     # the band calibration's CalibrationReport
         # stages and diagnostics that add to each history row (pounder, far field, crater)
         self.recorders = [st for st in plan.stages if hasattr(st, "record")]
+        # wall time of each stage over the run [s], stages of one kind summed
+        self.stage_seconds = {st.name: 0.0 for st in plan.stages}
+
+    def _run_stages(self, stages):
+        ctx, seconds, clock = self.ctx, self.stage_seconds, wallclock.perf_counter
+        for st in stages:
+            t0 = clock()
+            st(ctx)
+            seconds[st.name] += clock() - t0
 
     # ------------------------------------------------------------------ one step
     def step(self):
         ctx = self.ctx
-        for st in self.pre:
-            st(ctx)
+        self._run_stages(self.pre)
         dt = min(ctx.dt_limits.values())
         if self.scene.run.time_step is not None:
             dt = self.scene.run.time_step
@@ -75,8 +83,7 @@ class Simulation:
             dt = max(remaining, 1e-12 * dt)
         ctx.dt = dt
         ctx.dt_kick = 0.5 * (ctx.dt_prev + dt)
-        for st in self.post:
-            st(ctx)
+        self._run_stages(self.post)
         ctx.time += dt
         ctx.step += 1
         ctx.dt_prev = dt

@@ -103,6 +103,7 @@ class OutputWriter:
             "particles": int(sim.particles.n_real) if sim.particles is not None else 0,
             "fem_nodes": int(sim.far_field.num_global_nodes) if sim.far_field is not None else 0,
             "ranks": sim.comm.size, "stages": sim.plan.names(),
+            "stage_seconds": sim.stage_seconds,
             "crater_depth": rows[-1]["crater_depth"] if rows else 0.0,
             "energy_error": sim.budget.energy_error,
             # the far field's rollers and dashpots take impulses that it does not book yet

@@ -59,6 +59,12 @@ def test_run_writes_the_contract_outputs(scene_file, tmp_path):
         assert key in summary, key
     assert "MomentumAndEnergy" in summary["stages"] and "Gravity" in summary["stages"]
     assert summary["energy_error"] < 1e-2 and summary["momentum_error"] < 1e-9
+    # the wall time of each stage: every stage of the plan, together within the run's time
+    seconds = summary["stage_seconds"]
+    assert set(seconds) == set(summary["stages"]) and min(seconds.values()) > 0
+    assert sum(seconds.values()) <= summary["wall_time_s"]
+    shares = r.stdout.strip().splitlines()[-1]
+    assert shares.startswith("stages: ") and "MomentumAndEnergy" in shares
     assert os.path.exists(out / "particles.pvd") and os.path.exists(out / "energy.png")
     assert os.path.exists(out / "von_mises_section.png")
     assert len(os.listdir(out / "particles")) == len(rows)
