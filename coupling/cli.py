@@ -77,6 +77,8 @@ def main(argv=None):
         for line in sim.plan.describe():
             print("  " + line)
         print(f"built in {time.perf_counter() - t0:.1f} s")
+        from .report import estimated_cost
+        print(estimated_cost(sim))
         return EXIT_OK
     return run(sim, args)
 

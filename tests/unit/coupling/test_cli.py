@@ -75,7 +75,12 @@ def test_set_overrides_a_key_and_check_prints_the_plan(scene_file, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "particles: 400" in r.stdout
     assert "[rates]" in r.stdout and "Gravity" in r.stdout and "MirrorGhosts" in r.stdout
-    assert not os.path.exists(tmp_path / "runs")   # check runs nothing, writes nothing
+    # the cost from a few steps timed here: steps x time per step = the product printed
+    last = r.stdout.strip().splitlines()[-1].split()
+    assert last[:3] == ["estimated", "cost:", "about"] and last[5] == "x"
+    steps, ms, total = int(last[3]), float(last[6]), float(last[9])
+    assert steps > 0 and total == pytest.approx(steps * ms / 1e3, rel=2e-3)
+    assert not os.path.exists(tmp_path / "runs")   # check writes nothing
 
 
 @pytest.mark.parametrize("override, words", [
