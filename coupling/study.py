@@ -217,22 +217,23 @@ def convergence_lines(vary, rows):
     if len({h for h, _ in runs}) < 3:
         return [f"No convergence analysis: it needs three finished runs at distinct {key}."]
     h = [x for x, _ in runs]
-    wall = [r["wall_time_s"] for _, r in runs]
+    wall = [r["process_seconds"] for _, r in runs]
     k = cost_exponent(h, wall)
     out = [f"## Convergence in {key}", "",
            f"Richardson extrapolation from the three finest runs ({', '.join(f'{x:g}' for x in h[:3])};"
-           f" Celik et al. 2008, GCI with safety factor 1.25). The wall time grows as "
-           f"{key}^-{k:.2f}.", ""]
+           f" Celik et al. 2008, GCI with safety factor 1.25). The whole run (build and steps) grows in "
+           f"wall time as {key}^-{k:.2f}.", ""]
     for q in numeric_columns(rows):
         conv = richardson(h, [r[q] for _, r in runs])
         finest = runs[0][1]
         if math.isnan(conv.order):
             out.append(f"- **{q}** = {conv.f[0]:.4g}: " + "; ".join(conv.warnings) + ".")
             continue
+        cost = finest["process_seconds"]
         sentence = (f"- **{q}** = {conv.f[0]:.4g} +- {conv.error_bar:.2g} (GCI {100 * conv.gci:.1f}%;"
                     f" extrapolated {conv.extrapolated:.4g}, observed order {conv.order:.2f}); the"
-                    f" finest run ({key} = {h[0]:g}) took {finest['wall_time_s']:.0f} s; halving its"
-                    f" error would cost about {cost_to_halve_error(conv, finest['wall_time_s'], k):.0f} s")
+                    f" finest run ({key} = {h[0]:g}) took {cost:.0f} s; halving its error would cost"
+                    f" about {cost_to_halve_error(conv, cost, k):.0f} s")
         if conv.warnings:
             sentence += ". Not an error bar: " + "; ".join(conv.warnings)
         out.append(sentence + ".")
@@ -260,7 +261,7 @@ def plot_study(outdir, vary, rows):
             if not math.isnan(conv.order):
                 ax.axhline(conv.extrapolated, ls="--", color="k",
                            label=f"extrapolated (order {conv.order:.2f})")
-                errors[q] = [(r["wall_time_s"], conv.error_of(r[q])) for _, r in study[1]]
+                errors[q] = [(r["process_seconds"], conv.error_of(r[q])) for _, r in study[1]]
         ax.set_xlabel(f"{key} (in the scene's units)")
         ax.set_ylabel(q)
         ax.grid(alpha=0.3)
@@ -277,7 +278,7 @@ def plot_study(outdir, vary, rows):
             line, = ax.loglog([c for c, _ in pts], [e for _, e in pts], "o", label=q)
             front = [pts[i] for i in pareto_front(pts)]
             ax.loglog([c for c, _ in front], [e for _, e in front], "-", color=line.get_color())
-        ax.set_xlabel("wall time [s]")
+        ax.set_xlabel("wall time of the run, build included [s]")
         ax.set_ylabel("error against the extrapolation")
         ax.set_title("Error against cost (lines: Pareto fronts)")
         ax.grid(alpha=0.3, which="both")
