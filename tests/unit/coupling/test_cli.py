@@ -76,10 +76,11 @@ def test_set_overrides_a_key_and_check_prints_the_plan(scene_file, tmp_path):
     assert "particles: 400" in r.stdout
     assert "[rates]" in r.stdout and "Gravity" in r.stdout and "MirrorGhosts" in r.stdout
     # the cost from a few steps timed here: steps x time per step = the product printed
+    # (time per step and product each to three digits, so to 1% of each other)
     last = r.stdout.strip().splitlines()[-1].split()
     assert last[:3] == ["estimated", "cost:", "about"] and last[5] == "x"
     steps, ms, total = int(last[3]), float(last[6]), float(last[9])
-    assert steps > 0 and total == pytest.approx(steps * ms / 1e3, rel=2e-3)
+    assert steps > 0 and total == pytest.approx(steps * ms / 1e3, rel=1e-2)
     assert not os.path.exists(tmp_path / "runs")   # check writes nothing
 
 
