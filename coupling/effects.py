@@ -254,3 +254,10 @@ def band_geometry(scene):
     zone = math.ceil(reach / dx + 0.5) * dx
     band = scene.far_field.band_width if scene.far_field.band_width is not None else 6.0 * dx
     return zone, band
+
+
+def band_margin(scene):
+    """How far beyond the near field the SPH bodies must reach [m]: a zone of slaved
+    particles at full weight, the band, and a zone completing the band's supports."""
+    zone, band = band_geometry(scene)
+    return 2.0 * zone + band

@@ -57,13 +57,18 @@ def variants(vary):
     return [dict(zip(keys, combo)) for combo in itertools.product(*(v for _, v in vary))]
 
 
+def _overrides(values, fixed):
+    """The --set values of a variant: the fixed ones, then its varied ones."""
+    return list(fixed) + [f"{key}={v}" for key, v in values.items()]
+
+
 def check_variants(scene_path, vary, fixed):
     """Validate the scene at every variant before anything runs (SceneError naming the
     variant)."""
     from .scene import load_scene
     for k, values in enumerate(variants(vary)):
         try:
-            load_scene(scene_path, list(fixed) + [f"{key}={v}" for key, v in values.items()])
+            load_scene(scene_path, _overrides(values, fixed))
         except SceneError as err:
             raise SceneError(f"variant {k} ({_label(values)}): {err}") from None
 
@@ -75,13 +80,14 @@ def _label(values):
 def _run_variant(scene_path, values, fixed, outdir):
     """Run one variant as `crater run` in a process of its own; (exit code, wall [s], peak
     resident memory [MiB])."""
-    sets = ["run.field_output=false"] + list(fixed) + [f"{k}={v}" for k, v in values.items()]
+    sets = ["run.field_output=false"] + _overrides(values, fixed)
     cmd = [sys.executable, "-m", "coupling", "run", scene_path, "-o", outdir,
            "--quiet"] + [a for s in sets for a in ("--set", s)]
     t0 = time.perf_counter()
-    with open(os.path.join(outdir + ".log"), "w") as log:
+    with open(outdir + ".log", "w") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-        _, status, usage = os.wait4(proc.pid, 0)
+        _, status, usage = os.wait4(proc.pid, 0)   # this child's own rusage
+    # reaped here, so Popen must not think it still runs (it would warn and reap again)
     proc.returncode = os.waitstatus_to_exitcode(status)
     return proc.returncode, time.perf_counter() - t0, usage.ru_maxrss / 1024.0
 
@@ -185,12 +191,10 @@ def write_outputs(outdir, vary, rows):
     lines = [f"# Study of {scene}", "", "| " + " | ".join(columns) + " |",
              "|" + "---|" * len(columns)]
     lines += ["| " + " | ".join(_cell(r.get(c, "")) for c in columns) + " |" for r in rows]
-    analysis = convergence_lines(vary, rows)
-    lines += [""] + analysis
+    lines += [""] + convergence_lines(vary, rows)
     with open(os.path.join(outdir, "study.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     plot_study(outdir, vary, rows)
-    return analysis
 
 
 def _cell(v):

@@ -36,9 +36,9 @@ def derive(scene):
     """The scene with the values that follow other keys filled in (SI):
     far_field.element_size, when not given, is the particle spacing; a body with
     extent = "near_field" (a cylinder about the vertical axis) reaches the crater far
-    field's near field plus the band margin (two zones and the band, coupling/effects.py's
-    band_geometry), its radius and length rounded up to whole spacings so that its lattice
-    meets the symmetry planes, its bottom (center and clipping min) at -length."""
+    field's near field plus the band margin (coupling/effects.py's band_margin), its
+    radius and length rounded up to whole spacings so that its lattice meets the symmetry
+    planes, its bottom (center and clipping min) at -length."""
     ffs = scene.far_field
     if ffs is not None and ffs.element_size is None:
         if not scene.bodies or scene.sph is None:
@@ -54,7 +54,7 @@ def derive(scene):
 
 
 def _near_field_body(scene, body, where):
-    from .effects import band_geometry
+    from .effects import band_margin
     ffs = scene.far_field
     if ffs is None or ffs.mesh != "crater" or ffs.near_field != "cylinder":
         raise SceneError(f"{where}.extent: \"near_field\" needs a crater far field with a "
@@ -63,8 +63,7 @@ def _near_field_body(scene, body, where):
         raise SceneError(f"{where}.extent: \"near_field\" is for a cylinder with a center "
                          "[x, y, z_bottom]")
     dx = scene.sph.spacing
-    zone, band = band_geometry(scene)
-    margin = 2.0 * zone + band
+    margin = band_margin(scene)
 
     def whole(length):
         return dx * math.ceil(length / dx - 1e-9)
@@ -303,7 +302,7 @@ def _check_band(scene, x):
     """SPH bodies with a far field: a mesh with a near field, elements near the spacing, and
     SPH bodies that reach a band and two kernel supports into the far field."""
     from .band import near_field_distance
-    from .effects import band_geometry
+    from .effects import band_margin
     ffs = scene.far_field
     ratio = ffs.element_size / scene.sph.spacing
     if not 0.5 <= ratio <= 2.0:
@@ -313,8 +312,7 @@ def _check_band(scene, x):
     if ffs.mesh not in INTERFACE_GROUPS:
         raise SceneError(f"far_field.mesh: SPH bodies with a far field need a mesh with a near "
                          f"field where the transition band starts ({', '.join(INTERFACE_GROUPS)})")
-    zone, band = band_geometry(scene)
-    need = 2.0 * zone + band
+    need = band_margin(scene)
     reach = float(near_field_distance(ffs, scene.dimension)(x).max())
     if reach < need - scene.sph.spacing:
         where = (f"near_field_radius {ffs.near_field_radius:g} m, near_field_depth "
