@@ -85,6 +85,7 @@ class TransitionBand:
         alpha = 0: a free particle must not see a neighbour whose weight is below 1).
         Collective."""
         self.index = np.asarray(index, dtype=np.int64)
+        self.far_field_share = alpha
         self.alpha = np.clip(np.asarray(alpha(ps.x[self.index]), dtype=float), 0.0, 1.0)
         self.reference = ps.x[self.index].copy()
         held, nodes, weights = far_field.locate(self.reference)

@@ -163,9 +163,15 @@ def _far_field_step(model):
     names = list(scene.receivers)
     probe, inside = None, {}
     if names:
-        probe = model.far_field.create_probe(np.array([scene.receivers[n] for n in names],
-                                                      dtype=float))
+        points = np.array([scene.receivers[n] for n in names], dtype=float)
+        probe = model.far_field.create_probe(points)
         inside = {n: k for k, n in enumerate(names) if probe.inside[k]}
+        if model.band is not None:
+            # where alpha = 0 the far field's cells carry none of the soil: their nodes that
+            # no band particle lends its mass to are massless and held, so the mesh reads
+            # zero there. The slaved particles carry that ground: the nearest one reads it.
+            share = model.band.far_field_share(points)
+            inside = {n: k for n, k in inside.items() if share[k] > 0.0}
         outside = [n for n in names if n not in inside]
         if outside and model.particles is None:   # else the nearest particle takes it
             from core.errors import FarFieldError

@@ -54,6 +54,12 @@ class Simulation:
             self.x0 = np.zeros((0, scene.dimension))
             self.total_mass = 0.0
         self.ppv = {name: 0.0 for name, _ in scene.receivers.items()}
+        # what reads each receiver, for the summary
+        self.receiver_source = {
+            name: "far field" if name in fe_receivers else
+            f"particle {self.receivers[name]} at ("
+            + ", ".join(f"{c:.4g}" for c in self.x0[self.receivers[name]]) + ") m"
+            for name in scene.receivers}
         self.crater = None          # CraterDiagnostics, with a pounder
         self.mesh_quality = None    # the far-field mesh's MeshQuality
         self.band_report = None     # the band calibration's CalibrationReport

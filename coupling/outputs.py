@@ -111,6 +111,7 @@ class OutputWriter:
             "particle_steps_per_second": (sim.particles.n_real * ctx.step / wall_time
                                           if wall_time > 0 and sim.particles is not None else 0.0),
             "ppv": sim.ppv,
+            "receiver_source": sim.receiver_source,
         }
         with open(os.path.join(self.outdir, "summary.json"), "w") as f:
             json.dump(summary, f, indent=2, default=_plain)

@@ -84,3 +84,25 @@ def test_crater_scene_bad_input_exits_2_with_one_line(tmp_path, scene_path, over
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], lines
     assert not out.exists()
+
+
+def test_receivers_read_the_same_ground_across_the_band(scene_path):
+    """Surface receivers every spacing from the near field's edge through the band's
+    alpha = 0 zone and the band into the far field (the crater scene at 250 mm, near field
+    1.5 m, to 0.25 s). Reference: on the surface of a half-space the peak velocity from a
+    surface impact falls monotonically with the distance (geometric spreading of the body
+    and Rayleigh waves, Lamb 1904); a reading that dips where the far field's cells carry
+    no soil (their massless nodes are held) breaks it. Those in the alpha = 0 zone read
+    the particles, the rest the far field."""
+    from coupling.scene import load_scene
+    from coupling.build import build_simulation
+    radii = [1.625, 1.875, 2.125, 2.375, 2.625, 2.875]        # m; the zone ends at 2.25 m
+    overrides = ["sph.spacing=250", "run.end_time=0.25", "far_field.near_field_radius=1500",
+                 "far_field.near_field_depth=1750"]
+    overrides += [f"receivers.q{k}=[{1000 * r}, 0.0, 0.0]" for k, r in enumerate(radii)]
+    sim = build_simulation(load_scene(scene_path("dr_crater"), overrides))
+    names = [f"q{k}" for k in range(len(radii))]
+    assert [sim.receiver_source[n] == "far field" for n in names] == [r > 2.25 for r in radii]
+    sim.run()
+    ppv = [sim.ppv[n] for n in names]
+    assert all(a > b > 0.0 for a, b in zip(ppv, ppv[1:])), ppv
