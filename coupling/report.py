@@ -35,21 +35,27 @@ def check_lines(sim):
     return lines
 
 
-def estimated_cost(sim, warmup=1, timed=3):
-    """One line: the run's cost, measured on this machine: `timed` steps of the built
-    simulation after `warmup` (numba's first call), times the steps to end_time at the
-    step size they took (a lower bound where the step shrinks as the run goes, as it does
-    when an impact densifies the soil). The steps change the simulation: check only."""
-    try:
-        for _ in range(warmup):
-            sim.step()
-        t0, step0, time0 = time.perf_counter(), sim.ctx.step, sim.ctx.time
-        for _ in range(timed):
-            sim.step()
-    except RunUnstable as err:
-        return f"estimated cost: not measured, the first steps are unstable ({err})"
+def measure_step_cost(sim, warmup=1, timed=3):
+    """(wall seconds per step, steps to end_time) of a built simulation on this machine:
+    `timed` steps after `warmup` (numba's first call), the steps counted at the step size
+    they took (fewer than the run takes where an impact densifies the soil and the step
+    shrinks). The steps change the simulation: for estimates only. Raises RunUnstable."""
+    for _ in range(warmup):
+        sim.step()
+    t0, step0, time0 = time.perf_counter(), sim.ctx.step, sim.ctx.time
+    for _ in range(timed):
+        sim.step()
     per_step = (time.perf_counter() - t0) / max(sim.ctx.step - step0, 1)
     dt = (sim.ctx.time - time0) / max(sim.ctx.step - step0, 1)
-    steps = math.ceil(sim.scene.run.end_time / dt) if dt > 0 else 0
+    return per_step, (math.ceil(sim.scene.run.end_time / dt) if dt > 0 else 0)
+
+
+def estimated_cost(sim, warmup=1, timed=3):
+    """One line: the run's cost, measured on this machine (measure_step_cost): a lower
+    bound where the step shrinks as the run goes."""
+    try:
+        per_step, steps = measure_step_cost(sim, warmup, timed)
+    except RunUnstable as err:
+        return f"estimated cost: not measured, the first steps are unstable ({err})"
     return (f"estimated cost: about {steps} steps x {1e3 * per_step:.3g} ms = "
             f"{steps * per_step:.3g} s of stepping (measured over {timed} steps here)")

@@ -5,10 +5,12 @@
 Each variant (the product of the --vary lists, the first list slowest) is a `crater run`
 of its own process, in DIR/vNN/, so that its wall time and peak memory are its own; a study
 started again in the same DIR resumes, running only the variants without a finished
-summary. DIR receives:
+summary. Before the first variant runs, the study prints its estimated time: the cheapest
+variant is built and stepped, the others scaled by particles x steps (estimate_study); the
+progress bar runs over those estimated seconds. DIR receives:
 - study.json: the scene, the lists and the fixed --set values (what makes DIR this study);
 - study.csv: a row per variant: the varied values, status, particles, far-field nodes,
-  steps, wall time, peak memory and every number of its summary;
+  steps, wall time, its estimate, peak memory and every number of its summary;
 - study.md: the table, and for a size key (sph.spacing, far_field.element_size) varied
   alone, each quantity's Richardson extrapolation and GCI (coupling/convergence.py) with
   what halving its error would cost;
@@ -25,7 +27,7 @@ import subprocess
 import sys
 import time
 
-from core.errors import SceneError
+from core.errors import RunUnstable, SceneError
 
 from .convergence import cost_exponent, cost_to_halve_error, pareto_front, richardson
 
@@ -64,13 +66,75 @@ def _overrides(values, fixed):
 
 def check_variants(scene_path, vary, fixed):
     """Validate the scene at every variant before anything runs (SceneError naming the
-    variant)."""
+    variant); the validated scenes."""
     from .scene import load_scene
+    scenes = []
     for k, values in enumerate(variants(vary)):
         try:
-            load_scene(scene_path, _overrides(values, fixed))
+            scenes.append(load_scene(scene_path, _overrides(values, fixed)))
         except SceneError as err:
             raise SceneError(f"variant {k} ({_label(values)}): {err}") from None
+    return scenes
+
+
+def predicted_size(scene):
+    """(n, steps): what a run's cost grows with, before anything is built. n: the particles,
+    or, without particles, (1 / element size)^dim; steps: to end_time at eq. (19)'s
+    dt = C_CFL h / c, c the fastest body material's P-wave speed (the far field's, its step
+    following the element size, without particles). Only ratios between variants are
+    used."""
+    from .bodies import fill_body
+    from .far_field import far_field_material
+    from .materials import resolve_materials
+    materials = resolve_materials(scene)
+    end, dim = scene.run.end_time, scene.dimension
+    if scene.bodies:
+        n = sum(len(fill_body(b, dim, scene.sph.spacing)[0]) for b in scene.bodies)
+        c = max(math.sqrt(materials[b.material].p_wave_modulus / materials[b.material].density)
+                for b in scene.bodies)
+        return n, end * c / (scene.run.cfl * scene.sph.smoothing_ratio * scene.sph.spacing)
+    m = far_field_material(scene, materials)
+    size = scene.far_field.element_size or scene.sph.spacing
+    return size ** -dim, end * math.sqrt(m.p_wave_modulus / m.density) / size
+
+
+def estimate_study(scenes):
+    """(seconds per variant, how they were found). The two variants of least predicted
+    work (predicted_size) are built and stepped (report.measure_step_cost); the build and
+    a step each cost a + b n, fitted through the two. Each variant's process also starts
+    Python and loads the compiled kernels (the first step here). A lower bound where an
+    impact shrinks the step."""
+    from .build import build_simulation
+    from .report import measure_step_cost
+    sizes = [predicted_size(sc) for sc in scenes]
+    order = sorted(range(len(scenes)), key=lambda k: sizes[k][0] * sizes[k][1])
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import coupling.cli, coupling.build"], check=False)
+    start = time.perf_counter() - t0
+    measured = []   # (n, build [s], step [s], steps per predicted step)
+    for k in order[:2]:
+        t0 = time.perf_counter()
+        sim = build_simulation(scenes[k])
+        build = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        sim.step()
+        if not measured:
+            start += time.perf_counter() - t0      # loading the kernels: once per process
+        per_step, steps = measure_step_cost(sim, warmup=0)
+        measured.append((sizes[k][0], build, per_step, steps / sizes[k][1]))
+        del sim
+
+    def linear(col):
+        (n0, *r0), (n1, *r1) = measured[0], measured[-1]
+        y0, y1 = r0[col], r1[col]
+        b = max(y1 - y0, 0.0) / (n1 - n0) if n1 > n0 else 0.0
+        return max(y0 - b * n0, 0.0), b
+    (ab, bb), (a, b), ratio = linear(0), linear(1), measured[0][3]
+    seconds = [start + ab + bb * n + ratio * predicted * (a + b * n) for n, predicted in sizes]
+    how = (f"{len(measured)} variants built and stepped here: a step {1e3 * a:.3g} ms + "
+           f"{1e6 * b:.3g} us x n, a build {ab:.1f} s + {1e3 * bb:.3g} ms x n, {start:.1f} s "
+           "to start")
+    return seconds, how
 
 
 def _label(values):
@@ -114,45 +178,70 @@ def run_study(scene_path, vary, fixed, outdir, progress=True):
                                  "choose another -o")
     elif os.path.isdir(outdir) and os.listdir(outdir):
         raise SceneError(f"{outdir}: exists and is not a study folder; choose another -o")
-    check_variants(scene_path, vary, fixed)   # before anything is written
+    scenes = check_variants(scene_path, vary, fixed)   # before anything is written
     os.makedirs(outdir, exist_ok=True)
     with open(path, "w") as f:
         json.dump(manifest, f, indent=2)
     todo = variants(vary)
+    pending = [k for k in range(len(todo))
+               if not (_done(_vdir(outdir, k)) and os.path.exists(_vdir(outdir, k) + ".json"))]
+    estimate = dict.fromkeys(pending, 0.0)
+    if pending:
+        try:
+            seconds, how = estimate_study([scenes[k] for k in pending])
+        except RunUnstable as err:
+            seconds, how = [0.0] * len(pending), f"not measured: {err}"
+        estimate = dict(zip(pending, seconds))
+        print(f"study: {len(pending)} of {len(todo)} variants to run, estimated at least "
+              f"{_duration(sum(seconds))} ({how}):", flush=True)
+        for k in pending:
+            print(f"  v{k:02d} {_label(todo[k])}: {_duration(estimate[k])}", flush=True)
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=len(todo), unit="variant", dynamic_ncols=True)
+        # over the estimated seconds of the variants to run, so that its rate and ETA are
+        # the study's, not an average over unequal variants
+        bar = tqdm(total=round(sum(estimate.values())), unit="s est.", dynamic_ncols=True)
     rows = []
     for k, values in enumerate(todo):
-        vdir = os.path.join(outdir, f"v{k:02d}")
+        vdir = _vdir(outdir, k)
         meta_path = vdir + ".json"
-        summary = _done(vdir)
-        if summary is not None and os.path.exists(meta_path):
+        if k not in estimate:
             with open(meta_path) as f:
                 meta = json.load(f)
+            summary = _done(vdir)
         else:
             if bar is not None:
                 bar.set_postfix_str(_label(values))
             code, wall, memory = _run_variant(scene_path, values, fixed, vdir)
-            meta = {"exit_code": code, "process_seconds": wall, "peak_memory_mib": memory}
+            meta = {"exit_code": code, "process_seconds": wall, "peak_memory_mib": memory,
+                    "estimated_seconds": estimate[k]}
             with open(meta_path, "w") as f:
                 json.dump(meta, f)
             summary = _done(vdir)
+            if bar is not None:
+                bar.update(round(estimate[k]))
         rows.append(_row(k, values, meta, summary, vdir))
-        if bar is not None:
-            bar.update(1)
     if bar is not None:
         bar.close()
     write_outputs(outdir, vary, rows)
     return rows
 
 
+def _vdir(outdir, k):
+    return os.path.join(outdir, f"v{k:02d}")
+
+
+def _duration(seconds):
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
+
+
 def _row(k, values, meta, summary, vdir):
     row = {"variant": f"v{k:02d}", **values,
            "status": "done" if summary is not None else _status(meta["exit_code"], vdir),
            "peak_memory_mib": round(meta["peak_memory_mib"], 1),
-           "process_seconds": round(meta["process_seconds"], 2)}
+           "process_seconds": round(meta["process_seconds"], 2),
+           "estimated_seconds": round(meta.get("estimated_seconds", float("nan")), 2)}
     if summary is None:
         return row
     row.update({key: summary[key] for key in ("particles", "fem_nodes", "steps", "wall_time_s")})

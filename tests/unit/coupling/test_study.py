@@ -46,6 +46,10 @@ def test_a_spacing_study_runs_resumes_and_reports_convergence(tmp_path):
     particles = [int(row["particles"]) for row in rows]
     assert particles == [36, 64, 144]
     assert all(float(row["peak_memory_mib"]) > 10 and float(row["wall_time_s"]) > 0 for row in rows)
+    # its time was estimated before it started, per variant, from two variants measured here
+    assert "study: 3 of 3 variants to run, estimated at least" in r.stdout
+    assert r.stdout.index("v02 sph.spacing=0.02:") < r.stdout.index("variants done")
+    assert all(float(row["estimated_seconds"]) > 0 for row in rows)
     assert "ppv_top" in rows[0]
     md = (out / "study.md").read_text()
     assert "## Convergence in sph.spacing" in md and "**ppv_top**" in md
@@ -57,6 +61,7 @@ def test_a_spacing_study_runs_resumes_and_reports_convergence(tmp_path):
     stamp = os.path.getmtime(out / "v00.json")
     r = crater(*args, cwd=tmp_path)
     assert r.returncode == 0 and os.path.getmtime(out / "v00.json") == stamp
+    assert "to run" not in r.stdout
 
 
 def test_bad_studies_are_refused_before_anything_runs(tmp_path):
