@@ -103,4 +103,22 @@ def build_simulation(scene):
         sim.crater = CraterDiagnostics(model.particles, scene.sph.spacing,
                                        ground_level(model.particles, scene.sph.spacing))
         sim.recorders.append(sim.crater)
+    sim.near_field = _near_field_watch(model)
+    if sim.near_field is not None:
+        sim.recorders.append(sim.near_field)
     return sim
+
+
+def _near_field_watch(model):
+    """The NearFieldWatch of a coupled scene whose bodies include a plastic soil (MAT_005),
+    else None: an elastic body's energy gain is its stored strain energy, no yield."""
+    from .materials import SoilAndFoam
+    scene = model.scene
+    if model.band is None or not any(isinstance(model.materials[b.material], SoilAndFoam)
+                                     for b in scene.bodies):
+        return None
+    from .band import near_field_distance
+    from .near_field_watch import NearFieldWatch
+    zone, _ = band_geometry(scene)
+    return NearFieldWatch(model.particles, near_field_distance(scene.far_field, scene.dimension),
+                          zone, scene.sph.spacing)

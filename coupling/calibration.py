@@ -6,7 +6,8 @@ particles' stress weights are divided by b; and the SPH pair sums and the FE cel
 integrals spread grad(alpha) . sigma differently, so the FE stiffness weights and the
 band particles' stress weights are calibrated once at the start until the two agree at
 every node (couple_far_field, calibrate_band_weights): a uniform stress is then an
-equilibrium to round-off in 2-D and to 1e-8 of the band force in 3-D.
+equilibrium to round-off in 2-D and to a few 1e-8 of the band force in 3-D (3.0e-8 in the
+crater scene at 150 mm).
 """
 from dataclasses import dataclass, replace
 

@@ -61,6 +61,7 @@ class Simulation:
             + ", ".join(f"{c:.4g}" for c in self.x0[self.receivers[name]]) + ") m"
             for name in scene.receivers}
         self.crater = None          # CraterDiagnostics, with a pounder
+        self.near_field = None      # NearFieldWatch, coupled with a plastic soil
         self.mesh_quality = None    # the far-field mesh's MeshQuality
         self.band_report = None     # the band calibration's CalibrationReport
         # stages and diagnostics that add to each history row (pounder, far field, crater)

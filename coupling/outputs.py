@@ -113,6 +113,9 @@ class OutputWriter:
             "ppv": sim.ppv,
             "receiver_source": sim.receiver_source,
         }
+        if sim.near_field is not None:
+            summary["near_field_edge_share"] = sim.near_field.share
+            summary["near_field_warning"] = sim.near_field.warning()
         with open(os.path.join(self.outdir, "summary.json"), "w") as f:
             json.dump(summary, f, indent=2, default=_plain)
         if rows:

@@ -1,7 +1,8 @@
 """Every shipped scene, 40 steps with a history row each step, against the histories the
 scenes gave before the architecture was redesigned (tests/scenes/reference/*.csv, written
 at commit 839d759 by `crater run SCENE --max-steps 40 --set run.output_every=1e-12
---set run.field_output=false`, 2 numba threads).
+--set run.field_output=false`, 2 numba threads; dr_crater recorded again when its near field
+grew to 2.4 x 2.7 m and its soil cylinder to 6 m, docs/accuracy.md).
 
 Reference: those recorded histories. The redesign left the arithmetic of four scenes
 unchanged (bitwise) and moved three by round-off: dr_crater by 1e-11 of a column's scale

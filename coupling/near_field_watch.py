@@ -1,0 +1,72 @@
+"""Is the near field large enough? Watched while the scene runs.
+
+Beyond the near field the soil is linear elastic (the far field and the band), so a plastic
+zone that reaches the near field's edge is stiffened by the model, not by the soil
+(docs/accuracy.md, "The near field's size"). At every output the watch measures where the
+free SPH soil's internal energy (stress power, eq. 11, and the artificial viscosity's heat)
+has grown since the start: the share of that gain within a zone (the band's alpha = 0 zone,
+a kernel support rounded up to whole spacings) of the near field's edge.
+
+- Above EDGE_SHARE_LIMIT the summary (`near_field_warning`) and the console warn that the
+  near field is too small for the scene.
+- A free particle that moves more than a spacing beyond the near field's edge has left the
+  free region behind: the run stops with exit code 3 (RunUnstable) naming it.
+"""
+import numpy as np
+
+from core.errors import RunUnstable
+
+#: The share of the near field's energy gain within its outer zone above which the near
+#: field is too small. Measured on scenes/dr_crater.toml (far field 6 m radius): a near
+#: field of 1.6 m radius holds 8.1% (150 mm) and 5.2% (100 mm) of the gain in its outer
+#: zone, and growing it to 2.4 m deepens the crater by 5.3% and 10.9%; at 2.4 m, 2.8% and
+#: 1.8%, and growing it to 3.6 m deepens it by 0.9% and 1.3% (docs/accuracy.md).
+EDGE_SHARE_LIMIT = 0.05
+
+
+class NearFieldWatch:
+    """A recorder (Simulation.recorders): row["near_field_edge_share"] at each output.
+
+    ps: Particles; distance: fn(points (k, dim)) -> (k,) [m], negative inside the near
+    field (band.near_field_distance); zone [m]; spacing [m]."""
+
+    def __init__(self, ps, distance, zone, spacing):
+        n = ps.n_real
+        self.distance, self.spacing = distance, spacing
+        d0 = distance(ps.x[:n])
+        self.free = np.flatnonzero(ps.free[:n]).astype(np.int64)
+        # the faceted mesh hole leaves a few free particles just beyond the edge
+        self.allowed = np.maximum(d0[self.free], 0.0) + spacing
+        self.inner = self.free[d0[self.free] <= 0.0]
+        self.edge = d0[self.inner] > -zone
+        self.e0 = ps.e[self.inner].copy()
+        self.share = 0.0
+
+    def record(self, ctx, row):
+        ps = ctx.particles
+        self._check_left_behind(ps, ctx)
+        gain = ps.m[self.inner] * (ps.e[self.inner] - self.e0)
+        total = float(gain.sum())
+        self.share = float(gain[self.edge].sum()) / total if total > 0.0 else 0.0
+        row["near_field_edge_share"] = self.share
+
+    def _check_left_behind(self, ps, ctx):
+        d = self.distance(ps.x[self.free])
+        out = np.flatnonzero(d > self.allowed)
+        if out.size:
+            k = out[np.argmax(d[out] - self.allowed[out])]
+            i = int(self.free[k])
+            where = ", ".join(f"{c:.4g}" for c in ps.x[i])
+            raise RunUnstable(
+                f"step {ctx.step}, t = {ctx.time:.6g} s: particle {i} of the free SPH soil is "
+                f"{d[k]:.3g} m beyond the near field's edge, at ({where}) m: the free region is "
+                "left behind; grow far_field.near_field_radius / near_field_depth")
+
+    def warning(self):
+        """The sentence for the summary and the console, or None."""
+        if self.share <= EDGE_SHARE_LIMIT:
+            return None
+        return (f"the near field is too small for this scene: {100 * self.share:.1f}% of the "
+                f"free soil's energy gain is within a zone of its edge (limit "
+                f"{100 * EDGE_SHARE_LIMIT:.0f}%), where the elastic far field stiffens it; grow "
+                "far_field.near_field_radius / near_field_depth (docs/accuracy.md)")
