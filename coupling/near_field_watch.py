@@ -18,9 +18,9 @@ from core.errors import RunUnstable
 
 #: The share of the near field's energy gain within its outer zone above which the near
 #: field is too small. Measured on scenes/dr_crater.toml (far field 6 m radius): a near
-#: field of 1.6 m radius holds 8.1% (150 mm) and 5.2% (100 mm) of the gain in its outer
-#: zone, and growing it to 2.4 m deepens the crater by 5.3% and 10.9%; at 2.4 m, 2.8% and
-#: 1.8%, and growing it to 3.6 m deepens it by 0.9% and 1.3% (docs/accuracy.md).
+#: field of 1.6 m radius holds 8.6% (150 mm) and 5.6% (100 mm) of the gain in its outer
+#: zone, and growing it to 2.4 m deepens the crater by 5.3% and 10.9%; at 2.4 m, 3.1% and
+#: 2.0%, and growing it to 3.6 m deepens it by 0.9% and 1.3% (docs/accuracy.md).
 EDGE_SHARE_LIMIT = 0.05
 
 
