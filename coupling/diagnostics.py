@@ -5,10 +5,11 @@ E = kinetic + internal (SPH) + FE kinetic + FE strain + impactor kinetic + conta
 configuration (so E(0) has no arbitrary datum). The work of walls and supports is accounted
 so that E(t) - E(0) - W_ext(t) is zero for an exact scheme. energy_error is its largest magnitude over
 the run divided by the energy scale max(|E(0)|, largest KE + |internal| + |potential|);
-the scale has a floor of the far field's preload strain energy (a far field at rest under
-gravity is not measured against round-off). momentum_error is the largest
-|P(t) - P(0) - impulse(t)| divided by the largest sum of
-|m v| over the run (the net momentum of two colliding bodies can be zero).
+the scale has a floor, the preload strain energy of the far field and of the particles
+(preload_strain_energy), so that a run at rest under gravity is not measured against
+round-off. momentum_error is the largest |P(t) - P(0) - impulse(t)| divided by the largest
+of the sum of |m v| over the run (the net momentum of two colliding bodies can be zero) and
+gravity's impulse on the particles over one step, M |g| dt (a body at rest on a floor).
 """
 import numpy as np
 from numba import njit, prange
@@ -17,10 +18,26 @@ from core.errors import RunUnstable
 from sph.integrate import REDUCTION_CHUNKS
 
 
+def preload_strain_energy(ps, materials, index):
+    """The particles' elastic strain energy at the start [J]: sum of V (p^2 / (2 K) +
+    s:s / (4 G)), V = m / rho, K and G of each particle's material (a fluid, G = 0, has no
+    deviator); 0 without particles."""
+    if ps is None:
+        return 0.0
+    total = 0.0
+    for name, idx in index.items():
+        mat = materials[name]
+        density = ps.p[idx] ** 2 / (2.0 * mat.bulk_modulus)
+        if mat.shear_modulus > 0.0:
+            density = density + np.einsum("kab,kab->k", ps.s[idx], ps.s[idx]) / (4.0 * mat.shear_modulus)
+        total += float(np.sum(ps.m[idx] / ps.rho[idx] * density))
+    return total
+
+
 class Budget:
     def __init__(self, energy_floor=0.0):
-        """energy_floor [J]: the least energy scale (the far field's preload strain energy),
-        so that a run at rest is not measured against round-off."""
+        """energy_floor [J]: the least energy scale (module docstring), so that a run at
+        rest is not measured against round-off."""
         self.e0 = None
         self.p0 = None
         self.energy_scale = energy_floor

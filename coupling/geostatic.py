@@ -2,12 +2,47 @@
 
 sigma_v = -rho g (surface - z), sigma_h = K0 sigma_v (tension-positive), with the vertical
 along the last axis and g along it downwards (coupling/validate.py checks both).
+
+That state balances gravity in the continuum, not in the SPH sums of eq. (18): the lattice
+carries b sigma (b = 0.9908 for the cubic spline at h = 1.2 dx in 2-D, 0.9817 in 3-D) and the
+ground surface truncates the kernel support. Without a far field the start is therefore made
+an equilibrium of the discrete equations (`equilibrate_geostatic_stress`): the deviatoric
+stress nearest to the analytic one that the scene's own momentum sums balance at rest
+(sph/static_equilibrium.py). Measured on scenes/soil_column.toml: docs/sph.md, section 3.
 """
 import math
+from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
-from .materials import SoilAndFoam, Tait
+from core.stages import StepContext
+
+from .materials import Elastic, SoilAndFoam, Tait
+
+#: the effects whose stages give the forces at rest (coupling/effects.py): ghosts,
+#: neighbours, the shape matrix, eq. (18) and its corrections, the body and wall forces
+STATIC_FORCE_EFFECTS = ("mirror_ghosts", "neighbour_search", "kernel_correction",
+                        "momentum_and_energy", "momentum_correction", "artificial_stress",
+                        "gravity", "lennard_jones_walls")
+#: the discrete equilibrium is solved until the largest |dv/dt| is below this fraction of g
+EQUILIBRIUM_TOLERANCE = 1e-9
+#: |sum_j V_j grad W_ij| h below which a particle's kernel support counts as complete (a
+#: lattice with its ghosts gives 1e-15, a free surface row 0.1 and more)
+FULL_SUPPORT = 1e-6
+
+
+@dataclass(frozen=True)
+class GeostaticEquilibrium:
+    """What equilibrate_geostatic_stress did: the largest |dv/dt| / g of the free particles
+    at rest before and after, the solver passes, the MAT_005 particles left outside their
+    yield surface (their first stress update returns them, leaving that much imbalance), and
+    why the analytic state was kept (None: it was changed)."""
+    before: float
+    after: float
+    passes: int
+    outside_yield: int
+    kept_because: str = None
 
 
 def default_k0(mat):
@@ -30,7 +65,9 @@ def default_k0(mat):
 def apply_geostatic_stress(scene, ps, materials, index):
     """Set the particles' stress to the geostatic state; the density and mass follow the
     pressure (so each particle keeps its lattice volume), MAT_005 starts on its loading
-    curve."""
+    curve. Without a far field the state is then made an equilibrium of the discrete
+    equations (equilibrate_geostatic_stress, whose GeostaticEquilibrium is returned; None
+    with a far field, whose band is calibrated later)."""
     ist = scene.initial_stress
     gz = -scene.run.gravity[-1]
     dim = scene.dimension
@@ -56,6 +93,137 @@ def apply_geostatic_stress(scene, ps, materials, index):
         ps.s[idx] = s
         if isinstance(mat, SoilAndFoam):
             ps.require("max_volumetric_strain")[idx] = np.log(rho_here / mat.density)
+    if scene.far_field is None:
+        return equilibrate_geostatic_stress(scene, ps, materials, index)
+    return None
+
+
+def _static_forces(ctx, stages):
+    """m dv/dt [N] (n_real, dim) of the particles at rest under the rates stages of stages,
+    after the ghosts' fields are refreshed from the current stress."""
+    from sph.stages import refresh_ghosts
+    ps = ctx.particles
+    refresh_ghosts(ps, ctx.gravity)
+    for st in stages:
+        if st.phase in ("state", "rates"):
+            st(ctx)
+    return ps.m[: ps.n_real, None] * ps.dv_dt[: ps.n_real]
+
+
+def _free_faces_other_than_the_ground(scene, ps, kernel, support_ratio):
+    """None if the only free boundary of the particles is the ground surface at the
+    [initial_stress] surface (then the analytic state balances gravity in the continuum),
+    else what else there is (then its imbalance is mechanics, not discretisation: a released
+    face, a missing surcharge, an unsupported underside)."""
+    from sph.static_equilibrium import compute_kernel_gradient_sum
+    n, nt, dim = ps.n_real, ps.n_total, ps.dim
+    s = np.zeros((n, dim))
+    compute_kernel_gradient_sum(kernel, ps.x[:nt], ps.m[:nt], ps.rho[:nt], ps.h[:nt], ps.nbr_start,
+                                ps.nbr_index, n, s)
+    s *= ps.h[:n, None]
+    dx = scene.sph.spacing
+    if dim > 1 and np.abs(s[:, :-1]).max() > FULL_SUPPORT:
+        return "a free face that is not horizontal"
+    depth = scene.initial_stress.surface - ps.x[:n, -1]
+    surface_rows = np.abs(s[:, -1]) > FULL_SUPPORT
+    if np.any(surface_rows & (depth > support_ratio * ps.h[:n].max() + 0.5 * dx)):
+        return "a free face below the ground surface"
+    ground = float(ps.x[:n, -1].max()) + 0.5 * dx
+    if abs(ground - scene.initial_stress.surface) > 0.01 * dx:
+        return (f"the surface {scene.initial_stress.surface:g} m is not the particles' ground "
+                f"level {ground:g} m")
+    return None
+
+
+def equilibrate_geostatic_stress(scene, ps, materials, index, free=None, max_iterations=4):
+    """Make the particles at rest an equilibrium of the discrete momentum equation, eq. (18)
+    (with the momentum correction if the scene has it), with the mirror ghosts, gravity and
+    the walls: change the deviator of the free solid particles to the statically admissible
+    stress of the discrete equations nearest, in sum V |ds|^2, to the analytic geostatic one
+    (sph/static_equilibrium.py). The pressure, density and mass stay.
+
+    Only where the analytic state balances gravity in the continuum, i.e. the particles' only
+    free boundary is the ground surface (mirror planes or walls elsewhere): a released face
+    or a missing surcharge is mechanics, and the analytic state is kept.
+
+    free (n_real,) bool: the particles whose balance is imposed and whose deviator may change
+    (default: those the leap-frog moves, Particles.free, outside the supports, of an elastic
+    or MAT_005 material; a fluid keeps its pressure alone). The forces on the others change
+    where they pair with free particles: holding them as well over-determines the system
+    (measured on the coupled crater scene: the least-squares change then broke the yield
+    surface). The stress weights must be final.
+
+    The forces are linear in the stress, so one solve leaves round-off; further passes take
+    up what the artificial stress (zero in compression) or round-off leave, until the largest
+    |dv/dt| of the free particles is under EQUILIBRIUM_TOLERANCE g. The neighbour lists and
+    ghosts built here are rebuilt by the run's first step; the rates are reset to zero.
+    Returns a GeostaticEquilibrium.
+    """
+    from sph.corrected_momentum import CorrectedMomentum
+    from sph.kernels import SUPPORT_RATIO
+    from sph.static_equilibrium import (build_stress_force_operator, compute_stress_metric,
+                                        solve_stress_correction)
+    from sph.stages import KernelGradientCorrection, MomentumAndEnergy
+
+    from .effects import wanted_effects
+    n, dim = ps.n_real, ps.dim
+    g3 = np.zeros(3)
+    g3[:dim] = scene.run.gravity
+    gnorm = float(np.linalg.norm(g3))
+    model = SimpleNamespace(scene=scene, materials=materials, particles=ps, index=index)
+    stages = [st for e in wanted_effects(scene, STATIC_FORCE_EFFECTS) for st in e.stages(model)]
+    ctx = StepContext(particles=ps, gravity=g3)
+    supported = np.zeros(n, dtype=bool)
+    for sup in scene.supports:   # a support sets its particles' acceleration
+        supported |= np.all((ps.x[:n] >= np.array(sup.min)) & (ps.x[:n] <= np.array(sup.max)), axis=1)
+    if free is None:
+        free = ps.free[:n] & ~supported
+        for name, idx in index.items():
+            if not isinstance(materials[name], (Elastic, SoilAndFoam)):
+                free[idx] = False
+    free = np.asarray(free, dtype=bool)
+    saved_v = ps.v[:n].copy(), ps.v_pred[:n].copy()
+    ps.v[:n] = 0.0
+    ps.v_pred[:] = 0.0
+    for st in stages:
+        if st.phase == "neighbours":
+            st(ctx)
+    momentum = next(st for st in stages if isinstance(st, MomentumAndEnergy))
+    corrected = any(isinstance(st, CorrectedMomentum) for st in stages)
+    force = _static_forces(ctx, stages)
+
+    def largest(f):
+        return float(np.abs(f[free] / ps.m[:n, None][free]).max(initial=0.0)) / gnorm
+    before = after = largest(force)
+    passes = 0
+    kept = _free_faces_other_than_the_ground(scene, ps, momentum.kernel,
+                                             SUPPORT_RATIO[momentum.kernel])
+    while kept is None and passes < max_iterations and after > EQUILIBRIUM_TOLERANCE:
+        nt = ps.n_total
+        metric = np.zeros((nt, 3, 3))
+        shape = ps.extra.get("shape_matrix", np.zeros((n, 3, 3)))
+        compute_stress_metric(dim, n, nt, shape, ps.ghost_source, ps.ghost_reflection, corrected,
+                              metric)
+        forward, adjoint = build_stress_force_operator(momentum.kernel, ps, metric)
+        ds, _ = solve_stress_correction(forward, adjoint, -force, ps.m[:n] / ps.rho[:n], free, free)
+        ps.s[:n] += ds
+        force = _static_forces(ctx, stages)
+        after = largest(force)
+        passes += 1
+    ps.v[:n], ps.v_pred[:n] = saved_v
+    for name in ("dv_dt", "dv_dt_external", "dv_dt_mirror", "mirror_power", "de_dt"):
+        getattr(ps, name)[:] = 0.0
+    if any(isinstance(st, KernelGradientCorrection) for st in stages):
+        ps.velocity_gradient[:] = 0.0
+    outside = 0
+    for name, idx in index.items():
+        mat = materials[name]
+        if isinstance(mat, SoilAndFoam):
+            p = ps.p[idx]
+            j2 = 0.5 * np.einsum("kab,kab->k", ps.s[idx], ps.s[idx])
+            outside += int(np.sum(j2 > np.maximum(mat.a0 + mat.a1 * p + mat.a2 * p * p, 0.0)
+                                  * (1.0 + 1e-12)))
+    return GeostaticEquilibrium(before, after, passes, outside, kept)
 
 
 def geostatic_far_field_stress(scene, materials, index, material):

@@ -11,7 +11,7 @@ import numpy as np
 from core.errors import RunUnstable
 from core.stages import StepContext
 
-from .diagnostics import Budget, check_finite
+from .diagnostics import Budget, check_finite, preload_strain_energy
 from .far_field import FarFieldStep
 
 
@@ -36,7 +36,6 @@ class Simulation:
         self.pre = plan.before_step_size()
         self.post = plan.after_step_size()
         self.dt0 = None
-        self.budget = Budget(far_field.reference_strain_energy if far_field is not None else 0.0)
         self.history = []
         from mpi4py import MPI
         self.comm = far_field.comm if far_field is not None else MPI.COMM_WORLD
@@ -53,6 +52,10 @@ class Simulation:
         else:
             self.x0 = np.zeros((0, scene.dimension))
             self.total_mass = 0.0
+        # the budget's energy floor: the preload strain energy of the far field and of the
+        # particles (coupling/diagnostics.py)
+        self.budget = Budget((far_field.reference_strain_energy if far_field is not None else 0.0)
+                             + preload_strain_energy(particles, materials, index))
         self.ppv = {name: 0.0 for name, _ in scene.receivers.items()}
         # what reads each receiver, for the summary
         self.receiver_source = {
@@ -141,7 +144,9 @@ class Simulation:
                 row[f"{name}_v{axis}"] = float(v[i, a])
         for rec in self.recorders:
             rec.record(ctx, row)
-        self.budget.record(row, float(np.sum(m * np.linalg.norm(v, axis=1))))
+        # momentum's floor: gravity's impulse on the particles over one step
+        gravity_step = self.total_mass * float(np.linalg.norm(ctx.gravity)) * (self.dt0 or 0.0)
+        self.budget.record(row, max(float(np.sum(m * np.linalg.norm(v, axis=1))), gravity_step))
         self.history.append(row)
         return row
 

@@ -1,11 +1,22 @@
 """Boundaries of the SPH region (paper section 3.3).
 
-- Mirror (ghost) particles: for each plane, every point (real or an earlier ghost, which
-  gives the corner ghosts) within the kernel support of the plane is reflected across it.
-  A ghost has the density, pressure, mass and smoothing length of its source, the reflected
-  velocity Q v and stress Q s Q (Q = I - 2 n n^T) at a symmetry plane (free slip), or the
-  velocity -v and the stress s at a no-slip wall (which then takes shear). The real particles
-  then have a full support at the plane.
+- Mirror (ghost) particles (Libersky & Petschek, the paper's section 3.3): for each plane,
+  every point (real or an earlier ghost, which gives the corner ghosts) within the kernel
+  support of the plane is reflected across it. A ghost has the density, mass and smoothing
+  length of its source, the reflected velocity Q v and stress Q s Q (Q = I - 2 n n^T) at a
+  symmetry plane (free slip), or the velocity -v and the stress s at a no-slip wall (which
+  then takes shear). The real particles then have a full support at the plane.
+- A ghost's pressure is its source's plus the hydrostatic lift rho g . (x_ghost - x_source)
+  (the wall pressure of Adami, Hu & Adams 2012, J. Comput. Phys. 231:7057, eq. 27, at a
+  wall at rest). At a plane that gravity crosses, equilibrium needs d sigma_nn/dn = -rho g_n
+  (sigma_nt vanishes on a symmetry plane); a plain mirror gives the stress an even, kinked
+  profile instead, and the eq. (18) sum of the row next to the floor saw half the gradient:
+  the bottom row of scenes/soil_column.toml started at -0.53 g. With the lift the ghosts
+  carry the linear continuation of the geostatic stress, and that row starts as the
+  interior does (docs/sph.md, section 3). The lift makes the pairs across a floor no
+  longer mirror images, so the floor's booked work is no longer zero in sum; it falls at
+  second order in dx (docs/sph.md, section 3). At a plane parallel to gravity the lift is
+  zero.
 - Lennard-Jones repulsion (Monaghan 1994): an acceleration along the wall normal
   a = D [(r0/r)^p1 - (r0/r)^p2] / r for r < r0, stopping particles that approach a wall.
 Both are walls at rest; their forces on the particles are external and recorded as such.
@@ -97,11 +108,13 @@ def move_mirror_ghosts(n_real, n_ghost, source, reflection, offset, inout_x):
 
 
 @njit(cache=True, parallel=True)
-def refresh_mirror_ghosts(n_real, n_ghost, source, stress_map, velocity_map,
+def refresh_mirror_ghosts(n_real, n_ghost, source, stress_map, velocity_map, x, gravity,
                           inout_v, inout_m, inout_rho, inout_h, inout_p, inout_s, inout_c,
                           inout_w):
     """Copy the fields of each ghost's source into the ghost (mirrored where a tensor or
-    vector). All arrays are the ghost-carrying (n_total, ...) ones; ghosts at n_real.."""
+    vector), the pressure with its hydrostatic increment rho_source g . (x_ghost - x_source).
+    x (n_total, dim) [m] the positions, ghosts included; gravity (3,) [m/s^2]. All arrays are
+    the ghost-carrying (n_total, ...) ones; ghosts at n_real.."""
     dim = inout_v.shape[1]
     for g in prange(n_ghost):
         i = source[g]
@@ -109,7 +122,10 @@ def refresh_mirror_ghosts(n_real, n_ghost, source, stress_map, velocity_map,
         inout_m[t] = inout_m[i]
         inout_rho[t] = inout_rho[i]
         inout_h[t] = inout_h[i]
-        inout_p[t] = inout_p[i]
+        lift = 0.0
+        for d in range(dim):
+            lift += gravity[d] * (x[t, d] - x[i, d])
+        inout_p[t] = inout_p[i] + inout_rho[i] * lift
         inout_c[t] = inout_c[i]
         inout_w[t] = inout_w[i]
         for a in range(dim):

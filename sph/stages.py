@@ -70,7 +70,7 @@ class MirrorGhosts(Stage):
         if not ctx.rebuild_neighbours:
             boundaries.move_mirror_ghosts(ps.n_real, ps.n_ghost, ps.ghost_source,
                                           ps.ghost_reflection, ps.ghost_offset, ps.x[: ps.n_total])
-            refresh_ghosts(ps)
+            refresh_ghosts(ps, ctx.gravity)
             return
         reach = self.support_ratio * float(ps.h[: ps.n_real].max()) + self.skin
         while True:
@@ -89,17 +89,19 @@ class MirrorGhosts(Stage):
                 break
             ps.ensure_capacity(ps.n_real + int(1.2 * -count) + 16)
         ps.n_ghost = count
-        refresh_ghosts(ps)
+        refresh_ghosts(ps, ctx.gravity)
 
 
-def refresh_ghosts(ps):
-    """Copy the current fields of the sources into their ghosts."""
+def refresh_ghosts(ps, gravity=None):
+    """Copy the current fields of the sources into their ghosts; gravity (3,) [m/s^2], None
+    for none, gives their pressure its hydrostatic lift (sph/boundaries.py)."""
     if ps.n_ghost == 0:
         return
     n = ps.n_total
+    g = np.zeros(3) if gravity is None else gravity
     boundaries.refresh_mirror_ghosts(
         ps.n_real, ps.n_ghost, ps.ghost_source, ps.ghost_stress_map, ps.ghost_velocity_map,
-        ps.v[:n], ps.m[:n], ps.rho[:n], ps.h[:n], ps.p[:n], ps.s[:n], ps.c[:n],
+        ps.x[:n], g, ps.v[:n], ps.m[:n], ps.rho[:n], ps.h[:n], ps.p[:n], ps.s[:n], ps.c[:n],
         ps.stress_weight[:n])
 
 
@@ -235,7 +237,7 @@ class RefreshGhosts(Stage):
     writes = ("ghost_fields",)
 
     def __call__(self, ctx):
-        refresh_ghosts(ctx.particles)
+        refresh_ghosts(ctx.particles, ctx.gravity)
 
 
 # ---------------------------------------------------------------- timestep

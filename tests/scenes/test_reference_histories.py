@@ -1,8 +1,12 @@
 """Every shipped scene, 40 steps with a history row each step, against the histories the
 scenes gave before the architecture was redesigned (tests/scenes/reference/*.csv, written
 at commit 839d759 by `crater run SCENE --max-steps 40 --set run.output_every=1e-12
---set run.field_output=false`, 2 numba threads; dr_crater recorded again when its near field
-grew to 2.4 x 2.7 m and its soil cylinder to 6 m, docs/accuracy.md).
+--set run.field_output=false`, 2 numba threads). Recorded again since: dr_crater when its
+near field grew to 2.4 x 2.7 m and its soil cylinder to 6 m (docs/accuracy.md);
+soil_column, pounder_sph and column_collapse when the geostatic start became an
+equilibrium of the discrete equations and floor ghosts got the hydrostatic lift (docs/sph.md,
+section 3: soil_column's kinetic energy at step 40 fell from 1.7e-4 J to 1e-28 J,
+pounder_sph's from 0.063 J to 4e-27 J; column_collapse moved by the lift alone).
 
 Reference: those recorded histories. The redesign left the arithmetic of four scenes
 unchanged (bitwise) and moved three by round-off: dr_crater by 1e-11 of a column's scale

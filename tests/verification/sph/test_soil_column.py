@@ -2,9 +2,11 @@
 
 Reference: static equilibrium. A column started in the geostatic state (sigma_v = -rho g
 depth, sigma_h = K0 sigma_v) between frictionless walls must stay at rest: the issue asks for
-a settlement under 1% of a particle spacing over 1 s of simulated time. Measured: 7.6e-6 m
-(0.015% of the 0.05 m spacing) at the top after 1 s; energy budget closes to 1.3e-3 of the
-energy scale.
+a settlement under 1% of a particle spacing over 1 s of simulated time. Measured since the
+start became a discrete equilibrium (docs/sph.md, section 3): no settlement at all, peak
+speed 1e-15 m/s, the energy budget closed to 1.1e-14 of its scale (the column's preload
+strain energy), momentum to 8.4e-10 of gravity's impulse over a step (before: 7.6e-6 m at
+the top, 1.3e-3).
 """
 import os
 
