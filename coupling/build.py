@@ -39,7 +39,9 @@ class Model:
     def pounder(self):
         """(Pounder, contact stiffness [N/m]) of [impactor] (coupling/impactor.py)."""
         from .impactor import build_pounder
-        modulus = max(m.p_wave_modulus for m in self.materials.values())
+        # the soil it strikes: materials with particles, not the far field's (a stiffer far
+        # field would make the penalty spring too stiff for the step)
+        modulus = max(self.materials[name].p_wave_modulus for name in self.index)
         return build_pounder(self.scene, ground_level(self.particles, self.scene.sph.spacing),
                              modulus)
 

@@ -148,6 +148,11 @@ def run(sim, args):
               f"{summary['energy_error']:.2e}, momentum error "
               f"{'not tracked' if mom is None else f'{mom:.2e}'}; outputs in {outdir}")
         print("stages: " + stage_shares(summary["stage_seconds"]))
+        if summary["particles_outside"]:
+            print(f"crater: warning: {summary['particles_outside']} particle(s) thrown farther "
+                  "from the domain than its size (the farthest "
+                  f"{summary['farthest_outside']:.3g} m off); summary.json: particles_outside",
+                  file=sys.stderr)
         if summary.get("near_field_warning"):
             print(f"crater: warning: {summary['near_field_warning']}", file=sys.stderr)
     return EXIT_OK

@@ -34,6 +34,16 @@ def preload_strain_energy(ps, materials, index):
     return total
 
 
+def particles_outside(x, lo, hi):
+    """(count, farthest distance [m]) of the particles x (k, dim) farther from the box
+    [lo, hi] (the particles' initial bounding box) than its largest side: thrown far from
+    the domain."""
+    size = float(np.max(hi - lo)) if x.size else 0.0
+    gap = np.linalg.norm(np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0), axis=1)
+    out = gap > size
+    return int(out.sum()), float(gap.max(initial=0.0)) if out.any() else 0.0
+
+
 class Budget:
     def __init__(self, energy_floor=0.0):
         """energy_floor [J]: the least energy scale (module docstring), so that a run at

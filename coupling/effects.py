@@ -89,7 +89,8 @@ def _lennard_jones(model):
     points, normals, _ = _planes(scene, ("lennard_jones",))
     strength = lj.strength if lj is not None else None
     if strength is None:   # Monaghan (1994): D of the order of the square of the largest speed
-        strength = max(m.p_wave_modulus / m.density for m in model.materials.values())
+        strength = max(model.materials[name].p_wave_modulus / model.materials[name].density
+                       for name in model.index)
     p1 = lj.p1 if lj is not None else 12.0
     p2 = lj.p2 if lj is not None else 4.0
     return [stages.LennardJonesWalls(points, normals, sph.spacing, strength, p1, p2)]

@@ -17,6 +17,13 @@ no work). Energy: the penalty potential 1/2 k (r_c - d)^2 is part of the budget.
 The pounder moves under gravity and the contact force by the same leap-frog as the particles.
 In a model cut by symmetry planes through the axis only that fraction of the pounder (and
 of its mass) is modelled, like the soil.
+
+Pull-out ([impactor] pull_time, pull_velocity): from pull_time on, the pounder is a kinematic
+constraint rising at pull_velocity (a crane pulling it out of its crater). The kick that holds
+its velocity there, a = (v_pull - v)/dt_kick, is split as a support's is (sph/integrate.py):
+gravity and contact as before, and the crane's force f = M (a - F/M + g), whose impulse
+dt_kick f and work dt_kick f (v_old + v_new)/2 enter the budget's external impulse and work,
+so that the budget closes as it does without the pull.
 """
 import math
 from dataclasses import dataclass
@@ -106,6 +113,9 @@ class Pounder:
     force: float = 0.0           # vertical contact force on it [N]
     contact_energy: float = 0.0  # [J]
     max_depth: float = 0.0       # deepest particle centre inside it, over the run [m]
+    pull_time: float | None = None   # from then on it rises at pull_velocity [s] (None: never)
+    pull_velocity: float = 0.0       # [m/s], upwards
+    pull_force: float = 0.0          # the crane's vertical force on it, last step [N]
 
     @staticmethod
     def volume(height, r_b, r_t, dim):
@@ -158,11 +168,23 @@ class PounderMotion(Stage):
     writes = ("pounder",)
 
     def describe(self):
-        return "PounderMotion: rigid body on the vertical axis, gravity and contact"
+        p = self.pounder
+        pull = ("" if p.pull_time is None else
+                f"; pulled up at {p.pull_velocity:g} m/s from t = {p.pull_time:g} s")
+        return "PounderMotion: rigid body on the vertical axis, gravity and contact" + pull
 
     def __call__(self, ctx):
         p = self.pounder
-        p.velocity += ctx.dt_kick * (p.force / p.mass - self.g)
+        a = p.force / p.mass - self.g
+        if p.pull_time is not None and ctx.time >= p.pull_time:
+            # the crane holds v at pull_velocity; its force is external (module docstring)
+            v_old = p.velocity
+            p.pull_force = p.mass * ((p.pull_velocity - v_old) / ctx.dt_kick - a)
+            ctx.impulse_external[ctx.particles.dim - 1] += ctx.dt_kick * p.pull_force
+            ctx.work_external += ctx.dt_kick * p.pull_force * 0.5 * (v_old + p.pull_velocity)
+            p.velocity = p.pull_velocity
+        else:
+            p.velocity += ctx.dt_kick * a
         p.z_bottom += ctx.dt * p.velocity
 
     def record(self, ctx, row):
@@ -214,5 +236,6 @@ def build_pounder(scene, ground, contact_modulus):
     fraction = axis_fraction(scene)
     mass = imp.density * Pounder.volume(imp.height, imp.bottom_radius, imp.top_radius, dim) * fraction
     pounder = Pounder(imp.height, imp.bottom_radius, imp.top_radius, imp.density, mass, fraction,
-                      z_b, -speed, z_bottom0=z_b, ground=ground, contact_radius=contact_radius)
+                      z_b, -speed, z_bottom0=z_b, ground=ground, contact_radius=contact_radius,
+                      pull_time=imp.pull_time, pull_velocity=imp.pull_velocity or 0.0)
     return pounder, imp.contact_stiffness * contact_modulus * dx ** (dim - 2)

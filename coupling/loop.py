@@ -11,7 +11,7 @@ import numpy as np
 from core.errors import RunUnstable
 from core.stages import StepContext
 
-from .diagnostics import Budget, check_finite, preload_strain_energy
+from .diagnostics import Budget, check_finite, particles_outside, preload_strain_energy
 from .far_field import FarFieldStep
 
 
@@ -45,6 +45,7 @@ class Simulation:
         self.receivers = {}
         if particles is not None:
             self.x0 = particles.x[: particles.n_real].copy()
+            self.domain = (self.x0.min(axis=0), self.x0.max(axis=0))   # particles_outside
             self.total_mass = float(particles.m[: particles.n_real].sum())
             for name, pt in scene.receivers.items():
                 if name not in fe_receivers:
@@ -160,6 +161,13 @@ class Simulation:
             vel = self.fe_step.receiver_values().velocity
             for name, k in self.fe_step.receivers.items():
                 self.ppv[name] = max(self.ppv[name], float(np.linalg.norm(vel[k])))
+
+    def thrown(self):
+        """(count, farthest distance [m]) of the particles thrown far from the domain
+        (diagnostics.particles_outside); (0, 0.0) without particles."""
+        if self.particles is None:
+            return 0, 0.0
+        return particles_outside(self.particles.x[: self.particles.n_real], *self.domain)
 
     # ------------------------------------------------------------------ run
     def run(self, writer=None, progress=None, max_steps=None):

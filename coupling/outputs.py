@@ -113,6 +113,7 @@ class OutputWriter:
             "ppv": sim.ppv,
             "receiver_source": sim.receiver_source,
         }
+        summary["particles_outside"], summary["farthest_outside"] = sim.thrown()
         if sim.near_field is not None:
             summary["near_field_edge_share"] = sim.near_field.share
             summary["near_field_warning"] = sim.near_field.warning()

@@ -51,6 +51,17 @@ def fraction(v):
     return None if 0 < v <= 1 else "must be in (0, 1]"
 
 
+#: The largest C_CFL of eq. (19) accepted. The pounder on the soil (tests/stability/
+#: test_cfl_limit.py, 200 mm) closes its energy budget to 9.3e-3 at 0.7, 2.6e-2 at 0.8,
+#: 5.0e-2 at 0.9 and 0.155 at 1.0: beyond 0.7 the step breaks the 2% every run promises.
+CFL_LIMIT = 0.7
+
+
+def cfl_factor(v):
+    return None if 0 < v <= CFL_LIMIT else (f"must be in (0, {CFL_LIMIT:g}] (above it the "
+                                            "pounder scenes' energy budget breaks 2%)")
+
+
 def poisson(v):
     return None if -1 < v < 0.5 else "must be in (-1, 0.5)"
 
@@ -113,7 +124,7 @@ SCHEMA = {
     "run": {
         "end_time": Key(float, REQUIRED, "time", positive),
         "output_every": Key(float, None, "time", positive),
-        "cfl": Key(float, 0.3, "none", fraction),
+        "cfl": Key(float, 0.3, "none", cfl_factor),
         "gravity": Key(VEC, None, "acceleration"),
         "max_steps": Key(int, None, "none", positive),
         "time_step": Key(float, None, "time", positive),   # fixed dt instead of the CFL one
@@ -199,6 +210,10 @@ SCHEMA = {
         "velocity": Key(float, 7.0, "velocity", non_negative),   # speed at first contact
         "gap": Key(float, None, "length", non_negative),         # default: half a spacing
         "contact_stiffness": Key(float, 1.0, "none", positive),
+        # pull-out: from pull_time on the pounder rises at pull_velocity, a kinematic
+        # constraint whose work enters the energy budget (coupling/impactor.py)
+        "pull_time": Key(float, None, "time", non_negative),
+        "pull_velocity": Key(float, None, "velocity", positive),
     },
 }
 OPTIONAL_SECTIONS = {"initial_stress", "artificial_stress", "lennard_jones", "impactor",

@@ -242,10 +242,23 @@ def _check_initial_stress(scene, x):
 
 
 def _check_impactor(scene):
-    if scene.impactor is not None:
+    imp = scene.impactor
+    if imp is not None:
         if not scene.bodies:
             raise SceneError("impactor: needs SPH bodies to hit")
         _gravity_down(scene, "impactor")
+        # it starts the gap above the ground and falls it under gravity (coupling/impactor.py)
+        gap = imp.gap if imp.gap is not None else 0.5 * scene.sph.spacing
+        fall = math.sqrt(2.0 * -scene.run.gravity[-1] * gap)
+        if imp.velocity < fall * (1.0 - 1e-9):
+            raise SceneError(f"impactor.velocity: {imp.velocity:g} m/s at first contact is less "
+                             f"than the fall from rest over the gap gives ({fall:.3g} m/s); "
+                             f"give a smaller impactor.gap (now {gap:g} m)")
+        if (imp.pull_time is None) != (imp.pull_velocity is None):
+            given, missing = (("pull_time", "pull_velocity") if imp.pull_velocity is None
+                              else ("pull_velocity", "pull_time"))
+            raise SceneError(f"impactor.{given}: needs impactor.{missing} (the pull-out is "
+                             "given by both)")
 
 
 # ------------------------------------------------------------------ far field

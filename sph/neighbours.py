@@ -8,6 +8,14 @@ kappa * (h_i + h_j) / 2, i != j, for the first `n_rows` particles (the real ones
 columns may be any of the `n` points (real and ghost). Neighbours of a row come out in cell
 order, which keeps memory access local; order_rows_upper_first then puts a row's columns
 j > i first, for the pair sweeps.
+
+The grid spans the points' bounding box unless that would take more than MAX_CELLS_PER_POINT
+cells per point: a particle thrown far from the others would stretch it over the empty space
+between, its memory growing as the distance to the power dim (one particle 100 m off the
+diagonal of a 3-m block at 0.2 m took 1.3 GB and 2.9 s; 1 km, a MemoryError). The grid then
+spans the bulk of the points (module function _bulk_window) and the points outside it are
+counted in its border cells. The search stays exact: clamping a coordinate to the grid is a
+contraction, so two points within reach are at most SPAN cells apart after it as before.
 """
 import numpy as np
 from numba import njit, prange
@@ -18,6 +26,21 @@ from numba import njit, prange
 SPAN = 2
 
 
+#: The most cells the grid may have per point (and at least MIN_CELLS): 16 bytes a cell,
+#: against some 500 bytes a point for its neighbour list. A block of particles fills about
+#: one cell per point (cells of side h), so only a grid more than 98% empty reaches it.
+MAX_CELLS_PER_POINT = 64
+MIN_CELLS = 1 << 20
+
+
+@njit(cache=True)
+def _cell_index(xd, origin_d, cell_size, ncell_d):
+    """The cell of coordinate xd along one axis, points outside the grid in its border
+    cells (clamped as a float first: a far point's quotient may not fit an integer)."""
+    q = (xd - origin_d) / cell_size
+    return int(min(max(q, 0.0), ncell_d - 1.0))
+
+
 @njit(cache=True)
 def _cell_coordinates(x, origin, cell_size, ncell):
     n, dim = x.shape
@@ -25,16 +48,58 @@ def _cell_coordinates(x, origin, cell_size, ncell):
     for i in range(n):
         c = 0
         for d in range(dim - 1, -1, -1):
-            k = int((x[i, d] - origin[d]) / cell_size)
-            k = min(max(k, 0), ncell[d] - 1)
-            c = c * ncell[d] + k
+            c = c * ncell[d] + _cell_index(x[i, d], origin[d], cell_size, ncell[d])
         cell[i] = c
     return cell
 
 
 @njit(cache=True)
+def _grid(lo, hi, cell_size, origin, ncell):
+    """Fill origin and ncell for the box [lo, hi] (dim,) [m]; returns the number of cells
+    (as a float, which cannot overflow)."""
+    total = 1.0
+    for d in range(lo.shape[0]):
+        origin[d] = lo[d] - 1e-9 * max(1.0, abs(lo[d]))
+        span = min((hi[d] - origin[d]) / cell_size, 1e15)
+        ncell[d] = max(1, int(span) + 1)
+        total *= ncell[d]
+    return total
+
+
+@njit(cache=True)
+def _bulk_window(x, cell_size, cap, origin, ncell):
+    """A grid of at most cap cells over the bulk of the points: along each axis the range
+    left when the `trim` lowest and highest coordinates are set aside, trim = 1, 2, 4, ...
+    until the grid fits (a few thrown particles: trim about their number), at most a
+    quarter of the points; past that, the grid is cut to cap^(1/dim) cells a side about the
+    middle of that range. Fills origin and ncell."""
+    n, dim = x.shape
+    coords = np.empty((dim, n))
+    for d in range(dim):
+        coords[d] = np.sort(x[:, d])
+    lo = coords[:, 0].copy()
+    hi = coords[:, n - 1].copy()
+    trim = 1
+    while trim <= n // 4:
+        for d in range(dim):
+            lo[d] = coords[d, trim]
+            hi[d] = coords[d, n - 1 - trim]
+        if _grid(lo, hi, cell_size, origin, ncell) <= cap:
+            return
+        trim *= 2
+    _grid(lo, hi, cell_size, origin, ncell)
+    side = max(1, int(cap ** (1.0 / dim)))
+    for d in range(dim):
+        if ncell[d] > side:
+            origin[d] = 0.5 * (lo[d] + hi[d]) - 0.5 * side * cell_size
+            ncell[d] = side
+
+
+@njit(cache=True)
 def build_cell_list(x, cell_size):
-    """Sort points into cells of side cell_size [m].
+    """Sort points into cells of side cell_size [m]; the grid spans the points' bounding
+    box, or, if that takes more than max(MIN_CELLS, MAX_CELLS_PER_POINT n) cells, the bulk
+    of the points, those outside it being in its border cells (module docstring).
 
     Returns (origin (dim,), ncell (dim,) int, cell_start (ncells+1,), cell_points (n,)),
     the points of cell c being cell_points[cell_start[c]:cell_start[c+1]].
@@ -42,14 +107,17 @@ def build_cell_list(x, cell_size):
     n, dim = x.shape
     origin = np.empty(dim)
     ncell = np.empty(dim, dtype=np.int64)
+    lo = np.empty(dim)
+    hi = np.empty(dim)
     for d in range(dim):
-        lo = x[0, d]
-        hi = x[0, d]
+        lo[d] = x[0, d]
+        hi[d] = x[0, d]
         for i in range(n):
-            lo = min(lo, x[i, d])
-            hi = max(hi, x[i, d])
-        origin[d] = lo - 1e-9 * max(1.0, abs(lo))
-        ncell[d] = max(1, int((hi - origin[d]) / cell_size) + 1)
+            lo[d] = min(lo[d], x[i, d])
+            hi[d] = max(hi[d], x[i, d])
+    cap = max(MIN_CELLS, MAX_CELLS_PER_POINT * n)
+    if _grid(lo, hi, cell_size, origin, ncell) > cap:
+        _bulk_window(x, cell_size, cap, origin, ncell)
     total = 1
     for d in range(dim):
         total *= ncell[d]
@@ -79,16 +147,16 @@ def _visit_cells(i, x, h, support_ratio, origin, cell_size, ncell, cell_start, c
     xi0 = x[i, 0]
     xi1 = x[i, 1] if dim > 1 else 0.0
     xi2 = x[i, 2] if dim > 2 else 0.0
-    k0 = min(max(int((xi0 - origin[0]) / cell_size), 0), ncell[0] - 1)
+    k0 = _cell_index(xi0, origin[0], cell_size, ncell[0])
     lo0, hi0 = max(k0 - SPAN, 0), min(k0 + SPAN, ncell[0] - 1)
     lo1 = hi1 = lo2 = hi2 = 0
     n1 = 1
     if dim > 1:
         n1 = ncell[1]
-        k1 = min(max(int((xi1 - origin[1]) / cell_size), 0), ncell[1] - 1)
+        k1 = _cell_index(xi1, origin[1], cell_size, ncell[1])
         lo1, hi1 = max(k1 - SPAN, 0), min(k1 + SPAN, ncell[1] - 1)
     if dim > 2:
-        k2 = min(max(int((xi2 - origin[2]) / cell_size), 0), ncell[2] - 1)
+        k2 = _cell_index(xi2, origin[2], cell_size, ncell[2])
         lo2, hi2 = max(k2 - SPAN, 0), min(k2 + SPAN, ncell[2] - 1)
     half_reach = 0.5 * support_ratio
     hi_ = h[i]

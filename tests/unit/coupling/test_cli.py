@@ -64,7 +64,8 @@ def test_run_writes_the_contract_outputs(scene_file, tmp_path):
     assert set(seconds) == set(summary["stages"]) and min(seconds.values()) > 0
     assert sum(seconds.values()) <= summary["wall_time_s"]
     shares = r.stdout.strip().splitlines()[-1]
-    assert shares.startswith("stages: ") and "MomentumAndEnergy" in shares
+    largest = max(seconds, key=seconds.get)
+    assert shares.startswith("stages: ") and f"{largest} " in shares, (shares, seconds)
     assert os.path.exists(out / "particles.pvd") and os.path.exists(out / "energy.png")
     assert os.path.exists(out / "von_mises_section.png")
     assert len(os.listdir(out / "particles")) == len(rows)

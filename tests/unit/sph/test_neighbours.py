@@ -88,3 +88,41 @@ def test_verlet_skin_gives_the_same_run_as_rebuilding_every_step():
     assert np.abs(a.v[:n] - b.v[:n]).max() < 1e-9 * scale
     assert np.abs(a.x[:n] - b.x[:n]).max() < 1e-12
     assert skin.ctx.stats["neighbour_builds"] < 100
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_points_thrown_far_off_keep_the_grid_small_and_the_pairs_exact(dim):
+    """A few points 1e6 m off (pairs of them close to each other, so that they are each
+    other's neighbours) no longer stretch the grid over the space between (1e6 / 0.03
+    cells a side): it spans the bulk, the far points in its border cells, and the pairs
+    are still exactly the brute-force ones."""
+    from sph.neighbours import MAX_CELLS_PER_POINT, MIN_CELLS, build_cell_list
+    rng = np.random.default_rng(11 + dim)
+    bulk = rng.random((1500, dim))
+    far = 1e6 * rng.standard_normal((20, dim))
+    x = np.vstack([bulk, far, far + 0.003 * rng.standard_normal((20, dim))])
+    h = np.full(len(x), 0.015)
+    start, index = build_neighbour_list(x, h, len(x) - 5, 2.0)
+    start_b, index_b = build_neighbour_list_brute_force(x, h, len(x) - 5, 2.0)
+    assert np.array_equal(start, start_b)
+    for i in range(len(x) - 5):
+        assert sorted(index[start[i]:start[i + 1]]) == sorted(index_b[start_b[i]:start_b[i + 1]])
+    assert all(start[i + 1] > start[i] for i in range(1500, 1520))   # the far pairs found
+    _, ncell, _, _ = build_cell_list(x, 0.03)
+    assert np.prod(ncell) <= max(MIN_CELLS, MAX_CELLS_PER_POINT * len(x))
+    assert np.all(ncell <= 40)                                        # the bulk's 1 / 0.03
+
+
+def test_half_the_points_far_off_still_bound_the_grid():
+    """Past a quarter of the points set aside the grid is cut to cap^(1/dim) cells a side;
+    the search is still exact."""
+    from sph.neighbours import MIN_CELLS, build_cell_list
+    rng = np.random.default_rng(5)
+    x = np.vstack([rng.random((500, 3)), 1e5 * rng.random((500, 3))])
+    h = np.full(len(x), 0.025)
+    start, index = build_neighbour_list(x, h, len(x), 2.0)
+    start_b, index_b = build_neighbour_list_brute_force(x, h, len(x), 2.0)
+    assert np.array_equal(start, start_b)
+    for i in range(len(x)):
+        assert sorted(index[start[i]:start[i + 1]]) == sorted(index_b[start_b[i]:start_b[i + 1]])
+    assert np.prod(build_cell_list(x, 0.05)[1]) <= MIN_CELLS
