@@ -112,6 +112,7 @@ class OutputWriter:
                                           if wall_time > 0 and sim.particles is not None else 0.0),
             "ppv": sim.ppv,
             "receiver_source": sim.receiver_source,
+            "peak_memory_mib": peak_memory_mib(),   # rank 0's
         }
         summary["particles_outside"], summary["farthest_outside"] = sim.thrown()
         if sim.near_field is not None:
@@ -133,6 +134,22 @@ class OutputWriter:
             plot_von_mises_section(sim, os.path.join(self.outdir, "von_mises_section.png"),
                                    section)
         return summary
+
+
+def peak_memory_mib():
+    """This process's peak resident memory [MiB]: VmHWM of /proc/self/status, which exec
+    resets (getrusage's ru_maxrss keeps the high-water mark of the process that spawned
+    it, so a run started by a large parent would report the parent's); ru_maxrss where
+    there is no /proc."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def _plain(v):

@@ -143,7 +143,8 @@ def _label(values):
 
 def _run_variant(scene_path, values, fixed, outdir):
     """Run one variant as `crater run` in a process of its own; (exit code, wall [s], peak
-    resident memory [MiB])."""
+    resident memory [MiB] as wait4 reports it: at least the study process's own, which a
+    spawned child starts from; a finished run's summary has its own, which _row takes)."""
     sets = ["run.field_output=false"] + _overrides(values, fixed)
     cmd = [sys.executable, "-m", "coupling", "run", scene_path, "-o", outdir,
            "--quiet"] + [a for s in sets for a in ("--set", s)]
@@ -245,6 +246,8 @@ def _row(k, values, meta, summary, vdir):
     if summary is None:
         return row
     row.update({key: summary[key] for key in ("particles", "fem_nodes", "steps", "wall_time_s")})
+    if "peak_memory_mib" in summary:   # the run's own (wait4's can carry the study's)
+        row["peak_memory_mib"] = round(summary["peak_memory_mib"], 1)
     for q in QUANTITIES:
         row[q] = summary.get(q)
     for name, v in summary.get("ppv", {}).items():

@@ -55,7 +55,8 @@ def test_run_writes_the_contract_outputs(scene_file, tmp_path):
     assert len(rows) >= 5
     summary = json.load(open(out / "summary.json"))
     for key in ["steps", "final_time", "wall_time_s", "particles", "fem_nodes", "ranks", "stages",
-                "crater_depth", "energy_error", "momentum_error", "ppv"]:
+                "crater_depth", "energy_error", "momentum_error", "ppv", "peak_memory_mib",
+                "particles_outside"]:
         assert key in summary, key
     assert "MomentumAndEnergy" in summary["stages"] and "Gravity" in summary["stages"]
     assert summary["energy_error"] < 1e-2 and summary["momentum_error"] < 1e-9

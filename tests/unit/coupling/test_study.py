@@ -57,6 +57,8 @@ def test_a_spacing_study_runs_resumes_and_reports_convergence(tmp_path):
     # each variant ran as its own `crater run`: its outputs, without field output
     summary = json.load(open(out / "v02" / "summary.json"))
     assert summary["particles"] == 144 and not (out / "v02" / "particles").exists()
+    # its peak memory is the run's own (VmHWM), not wait4's, which starts from the study's
+    assert float(rows[2]["peak_memory_mib"]) == round(summary["peak_memory_mib"], 1)
     # started again: nothing runs again
     stamp = os.path.getmtime(out / "v00.json")
     r = crater(*args, cwd=tmp_path)
