@@ -92,3 +92,20 @@ def test_a_study_of_a_non_size_key_is_a_sensitivity_table(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "sensitivity study" in (out / "study.md").read_text()
     assert len(list(csv.DictReader(open(out / "study.csv")))) == 2
+
+
+def test_a_study_runs_on_every_shipped_scene(tmp_path, shipped_scene):
+    """`crater study` on each shipped scene: two values of C_CFL, two steps each (the
+    issue: a study works on any shipped scene). Both variants finish, the table has a row
+    for each with its particles or far-field nodes and its estimate, and study.md names
+    it a sensitivity study (C_CFL is no size)."""
+    out = tmp_path / "study"
+    r = crater("study", shipped_scene, "--vary", "run.cfl=0.2,0.3", "--set", "run.max_steps=2",
+               "-o", str(out), "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "2 of 2 variants to run, estimated at least" in r.stdout
+    rows = list(csv.DictReader(open(out / "study.csv")))
+    assert [row["status"] for row in rows] == ["done", "done"], rows
+    assert all(int(row["particles"]) + int(row["fem_nodes"]) > 0 for row in rows)
+    assert all(float(row["estimated_seconds"]) > 0 for row in rows)
+    assert "sensitivity study" in (out / "study.md").read_text()
