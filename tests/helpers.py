@@ -8,6 +8,14 @@ from coupling.build import build_simulation
 from coupling.scene import validate_scene
 
 
+#: The paper's Table 1 soil (MAT_005) in SI, with the illustrative loading curve of
+#: scenes/soil_column.toml
+TABLE1_SOIL = {"model": "soil_and_foam", "density": 2350.0, "shear_modulus": 34.474e6,
+               "unloading_bulk_modulus": 15.024e6, "a2": 0.602,
+               "volumetric_strain": [0.0, 0.01, 0.02, 0.04, 0.06, 0.08, 0.10],
+               "pressure": [0.0, 0.05e6, 0.12e6, 0.30e6, 0.52e6, 0.78e6, 1.08e6]}
+
+
 def crater(*args, cwd):
     """Run `python -m coupling *args` (the `crater` command) in cwd; CompletedProcess
     (tests/conftest.py puts this checkout on the subprocess's path)."""

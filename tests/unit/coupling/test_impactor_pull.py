@@ -10,12 +10,9 @@ import pytest
 from core.errors import SceneError
 from coupling.impactor import PounderMotion
 from coupling.scene import validate_scene
-from tests.helpers import simulation
+from tests.helpers import TABLE1_SOIL, simulation
 
-SOIL = {"model": "soil_and_foam", "density": 2350.0, "shear_modulus": 34.474e6,
-        "unloading_bulk_modulus": 15.024e6, "a2": 0.602,
-        "volumetric_strain": [0.0, 0.01, 0.02, 0.04, 0.06, 0.08, 0.10],
-        "pressure": [0.0, 0.05e6, 0.12e6, 0.30e6, 0.52e6, 0.78e6, 1.08e6]}
+SOIL = TABLE1_SOIL
 SCENE = {
     "dimension": 2,
     "run": {"end_time": 0.2, "gravity": [0.0, -9.81]},
