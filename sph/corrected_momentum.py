@@ -28,7 +28,8 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import kernel_gradient_factor
-from .pairs import SINGULAR_SHAPE_DETERMINANT, pair_h_inverse, read_row, subtract_row
+from .pairs import (SINGULAR_SHAPE_DETERMINANT, pair_h_inverse, point_shape_matrix, read_row,
+                    subtract_row)
 from core.stages import Stage
 
 
@@ -39,12 +40,7 @@ def compute_stress_correction(dim, n_real, n_total, p, s, rho, w, shape_matrix, 
     shape_matrix (n_real, 3, 3) B of the real particles, ghosts take R B_source R^T."""
     for i in prange(n_total):
         out_c[i] = 0.0
-        if i < n_real:
-            b = shape_matrix[i, :dim, :dim].copy()
-        else:
-            g = i - n_real
-            r = ghost_reflection[g, :dim, :dim].copy()
-            b = r @ shape_matrix[ghost_source[g], :dim, :dim].copy() @ np.ascontiguousarray(r.T)
+        b = point_shape_matrix(dim, n_real, i, shape_matrix, ghost_source, ghost_reflection)
         if abs(np.linalg.det(b)) < SINGULAR_SHAPE_DETERMINANT:
             continue
         corr = np.linalg.inv(b).T

@@ -23,6 +23,7 @@ instead of the three lines above) made both rates sweeps 15-20% slower, and one 
 took x and h as arrays 37% slower on one thread and no faster on two; so the sweeps keep
 those lines.
 """
+import numpy as np
 from numba import njit
 
 #: |det B| below which a particle's shape matrix B is not inverted (fewer than dim
@@ -58,3 +59,14 @@ def pair_h_inverse(h_i, h_i_inverse, h_j):
     """1 / h_ij [1/m], h_ij = (h_i + h_j)/2, from h_i, 1/h_i (computed once per row) and h_j
     [m]: no division when the pair has one smoothing length."""
     return h_i_inverse if h_j == h_i else 2.0 / (h_i + h_j)
+
+
+@njit(cache=True)
+def point_shape_matrix(dim, n_real, i, shape_matrix, ghost_source, ghost_reflection):
+    """The kernel-gradient correction's shape matrix B (dim, dim) of point i: its own for a
+    real particle (i < n_real), R B_source R^T for a ghost (R its reflection)."""
+    if i < n_real:
+        return shape_matrix[i, :dim, :dim].copy()
+    g = i - n_real
+    r = ghost_reflection[g, :dim, :dim].copy()
+    return r @ shape_matrix[ghost_source[g], :dim, :dim].copy() @ np.ascontiguousarray(r.T)

@@ -25,7 +25,8 @@ from numba import njit, prange
 from scipy.sparse.linalg import LinearOperator, lsqr
 
 from .kernels import kernel_gradient_factor
-from .pairs import SINGULAR_SHAPE_DETERMINANT, pair_h_inverse, read_row, subtract_row
+from .pairs import (SINGULAR_SHAPE_DETERMINANT, pair_h_inverse, point_shape_matrix, read_row,
+                    subtract_row)
 
 
 def _deviatoric_basis():
@@ -53,12 +54,7 @@ def compute_stress_metric(dim, n_real, n_total, shape_matrix, ghost_source, ghos
             out_metric[i, a, a] = 1.0
         if not corrected:
             continue
-        if i < n_real:
-            b = shape_matrix[i, :dim, :dim].copy()
-        else:
-            g = i - n_real
-            r = ghost_reflection[g, :dim, :dim].copy()
-            b = r @ shape_matrix[ghost_source[g], :dim, :dim].copy() @ np.ascontiguousarray(r.T)
+        b = point_shape_matrix(dim, n_real, i, shape_matrix, ghost_source, ghost_reflection)
         if abs(np.linalg.det(b)) < SINGULAR_SHAPE_DETERMINANT:
             continue
         out_metric[i, :dim, :dim] = np.linalg.inv(b).T
