@@ -60,6 +60,19 @@ def compute_stress_metric(dim, n_real, n_total, shape_matrix, ghost_source, ghos
         out_metric[i, :dim, :dim] = np.linalg.inv(b).T
 
 
+@njit(cache=True)
+def _pair_side(side, i, j, ci, cj, m, fac, metric, d0, d1, d2):
+    """One side of pair (i, j) in eq. (18)'s sum: the point p (i for side 0, j for side 1),
+    its coefficient m_j w_i / rho_i^2 fac (or m_i w_j / rho_j^2 fac) and the pair vector
+    through its metric, M_p d; shared by the operator and its transpose."""
+    p = np.int64(i) if side == 0 else np.int64(j)
+    coef = (ci * m[j] if side == 0 else cj * m[i]) * fac
+    mp = metric[p]
+    return (p, coef, mp[0, 0] * d0 + mp[0, 1] * d1 + mp[0, 2] * d2,
+            mp[1, 0] * d0 + mp[1, 1] * d1 + mp[1, 2] * d2,
+            mp[2, 0] * d0 + mp[2, 1] * d1 + mp[2, 2] * d2)
+
+
 @njit(cache=True, parallel=True)
 def compute_stress_forces(kernel, x, m, rho, h, w, metric, nbr_start, nbr_index, n_real,
                           stress, out_force):
@@ -87,12 +100,7 @@ def compute_stress_forces(kernel, x, m, rho, h, w, metric, nbr_start, nbr_index,
                 continue   # beyond the support; a coincident pair adds nothing
             cj = m[j] * w[j] / (rho[j] * rho[j])
             for side in range(2):
-                p = np.int64(i) if side == 0 else np.int64(j)
-                coef = (ci * m[j] if side == 0 else cj * m[i]) * fac
-                mp = metric[p]
-                g0 = mp[0, 0] * d0 + mp[0, 1] * d1 + mp[0, 2] * d2
-                g1 = mp[1, 0] * d0 + mp[1, 1] * d1 + mp[1, 2] * d2
-                g2 = mp[2, 0] * d0 + mp[2, 1] * d1 + mp[2, 2] * d2
+                p, coef, g0, g1, g2 = _pair_side(side, i, j, ci, cj, m, fac, metric, d0, d1, d2)
                 sp = stress[p]
                 f0 += coef * (sp[0, 0] * g0 + sp[0, 1] * g1 + sp[0, 2] * g2)
                 f1 += coef * (sp[1, 0] * g0 + sp[1, 1] * g1 + sp[1, 2] * g2)
@@ -147,12 +155,7 @@ def compute_stress_forces_adjoint(kernel, x, m, rho, h, w, metric, nbr_start, nb
                 continue
             cj = m[j] * w[j] / (rho[j] * rho[j])
             for side in range(2):
-                p = np.int64(i) if side == 0 else np.int64(j)
-                coef = (ci * m[j] if side == 0 else cj * m[i]) * fac
-                mp = metric[p]
-                g0 = mp[0, 0] * d0 + mp[0, 1] * d1 + mp[0, 2] * d2
-                g1 = mp[1, 0] * d0 + mp[1, 1] * d1 + mp[1, 2] * d2
-                g2 = mp[2, 0] * d0 + mp[2, 1] * d1 + mp[2, 2] * d2
+                p, coef, g0, g1, g2 = _pair_side(side, i, j, ci, cj, m, fac, metric, d0, d1, d2)
                 gp = out_g[p]
                 gp[0, 0] += coef * y0 * g0
                 gp[0, 1] += coef * y0 * g1
