@@ -2,11 +2,13 @@
 
 A damping matrix C = a0 M + a1 K gives a mode of angular frequency omega the damping ratio
 
-    zeta(omega) = a0 / (2 omega) + a1 omega / 2                                  (Chopra 2012,
-                                                                              eq. 11.4.8)
+    zeta(omega) = a0 / (2 omega) + a1 omega / 2
 
-so that a ratio zeta at the two frequencies f1 < f2 [Hz] of a band needs
+(Rayleigh damping, Chopra, Dynamics of Structures, sec. 11.4), so that a ratio zeta at the
+two frequencies f1 < f2 [Hz] of a band needs
+
     a0 = 2 zeta w1 w2 / (w1 + w2) [1/s],   a1 = 2 zeta / (w1 + w2) [s],   w = 2 pi f,
+
 and between f1 and f2 the ratio stays below zeta (its least, at sqrt(w1 w2), is
 zeta 2 sqrt(w1 w2) / (w1 + w2)). With f1 = 0 the damping is stiffness-proportional alone
 (a0 = 0, zeta = zeta f / f2 below f2). For a continuum the stiffness part is a viscous stress
