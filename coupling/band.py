@@ -69,6 +69,17 @@ def move_band_particles(index, reference, kinematics, dt_kick, x, v, dv_dt, v_pr
             v_previous[q, d] = vq
 
 
+@dataclass(frozen=True)
+class BandOnMesh:
+    """The band in the numbering of the far field's MeshRecord, the same on every rank
+    (couple_far_field): the cell holding each band particle (TransitionBand.index order) and
+    its shape functions there, and the cells' stiffness and mass weights w_K, w_M."""
+    cells: np.ndarray              # (k,) int64
+    shape_functions: np.ndarray    # (k, dim + 1)
+    stiffness_weight: np.ndarray   # (c,)
+    mass_weight: np.ndarray        # (c,)
+
+
 class TransitionBand:
     """The band particles, their FE interpolation and the nodes it touches.
 
@@ -118,6 +129,8 @@ class TransitionBand:
         # x - X and v of every band particle, [:, :dim] and [:, dim:] (summed over ranks)
         self._kinematics = np.zeros((self.index.size, 2 * dim))
         self._v_previous = ps.v[self.index].copy()
+        self.on_mesh = None       # BandOnMesh, set by couple_far_field
+        self.geostatic = None     # the coupled geostatic start's CoupledGeostaticEquilibrium
 
 
 @dataclass

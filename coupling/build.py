@@ -16,7 +16,7 @@ from core.stages import StepContext
 
 from .bodies import build_particles, ground_level
 from .effects import CALIBRATION_EFFECTS, band_geometry, is_coupled, wanted_effects
-from .geostatic import apply_geostatic_stress, geostatic_far_field_stress
+from .geostatic import apply_geostatic_stress
 from .materials import resolve_materials
 
 
@@ -74,8 +74,11 @@ class Model:
             far_field_options(scene), alpha, inside, gravity,
             interface_groups=INTERFACE_GROUPS[ffs.mesh], calibrate=ffs.calibrate_band)
         if scene.run.gravity is not None:
-            ff.set_initial_stress(geostatic_far_field_stress(scene, self.materials, self.index,
-                                                             material), gravity)
+            # the far field's prestress, and the coupled model at rest made an equilibrium
+            # of its discrete equations (coupling/coupled_geostatic.py)
+            from .coupled_geostatic import start_coupled_geostatic
+            start_coupled_geostatic(scene, self.particles, self.materials, self.index, band,
+                                    self.mesh, material, gravity)
         return band
 
     @cached_property

@@ -23,7 +23,7 @@ from sph.kernels import kernel_support
 from sph.stages import MomentumAndEnergy, refresh_ghosts
 from sph.stress_weights import compute_stress_weight_sensitivity, lattice_traction_factor
 
-from .band import TransitionBand
+from .band import BandOnMesh, TransitionBand
 from .least_squares import bounded_least_change
 
 
@@ -281,6 +281,7 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
     ff = FarField(mesh, material, replace(options, cell_weight=cell_weight,
                                           stiffness_weight=stiffness_weight))
     band = TransitionBand(ps, ff, alpha, gravity, idx)
+    band.on_mesh = BandOnMesh(cell, bary, alpha_k, alpha_c)
     # a node that has stiffness but neither FE mass nor a particle tied to it would have no
     # inertia (particles at cell centres of a lattice-aligned structured mesh leave some)
     stiff_nodes = np.unique(cells[alpha_k > 0.0])

@@ -40,6 +40,10 @@ class NearFieldWatch:
         self.inner = self.free[d0[self.free] <= 0.0]
         self.edge = d0[self.inner] > -zone
         self.e0 = ps.e[self.inner].copy()
+        # a gain below this is round-off of a soil at rest (the coupled geostatic start is
+        # an equilibrium to 1e-8 g): its share would be a ratio of round-off [J]
+        g = 9.81
+        self.floor = 1e-9 * float(ps.m[self.inner].sum()) * g * spacing
         self.share = 0.0
 
     def record(self, ctx, row):
@@ -47,7 +51,7 @@ class NearFieldWatch:
         self._check_left_behind(ps, ctx)
         gain = ps.m[self.inner] * (ps.e[self.inner] - self.e0)
         total = float(gain.sum())
-        self.share = float(gain[self.edge].sum()) / total if total > 0.0 else 0.0
+        self.share = float(gain[self.edge].sum()) / total if total > self.floor else 0.0
         row["near_field_edge_share"] = self.share
 
     def _check_left_behind(self, ps, ctx):

@@ -16,9 +16,10 @@ of the held bottom; the dashpots act on the velocity only, so they leave this st
 Energies are then of the motion about u_ref = u0: gravity and the constant boundary loads
 are balanced exactly by K u_ref and drop out of the energy budget.
 
-Initial stress (``set_initial_stress``): u = 0 and a stress sigma0 in P1 that the constant
-force f_c balances, in place of a preload. Prescribed state (``set_state``): u and v from
-functions of the position, the reference state kept.
+Initial stress (``set_initial_stress``): u = 0 and a stress sigma0 in P1 (plus, optionally, a
+part constant per cell) that the constant force f_c balances, in place of a preload.
+Prescribed state (``set_state``): u and v from functions of the position, the reference state
+kept.
 
 All three are methods of ``fem.FarField``.
 """
@@ -165,7 +166,8 @@ def _solve_static(ff: FarField, f_static: np.ndarray, held: np.ndarray):
 
 
 def set_initial_stress(ff: FarField, stress: Callable, gravity: Sequence[float] | None = None,
-                       absorbing_traction: bool = True) -> None:
+                       absorbing_traction: bool = True,
+                       cell_stress: Callable | None = None) -> None:
     """Start from u = 0, v = 0 with an initial (pre)stress sigma0 in place of a preload.
 
     The constant force becomes f_c = -int w_K sigma0 : grad(phi) dx + int w_M rho g .
@@ -179,6 +181,10 @@ def set_initial_stress(ff: FarField, stress: Callable, gravity: Sequence[float] 
             a stress linear in x, such as a geostatic one).
         gravity: (dim,) [m/s^2] or None.
         absorbing_traction: add the traction sigma0 n on the absorbing groups.
+        cell_stress: fn(cell midpoints (k, dim)) -> (k, dim, dim) [Pa] or None: a stress
+            constant per cell (DG0) added to the P1 one, in the volume integral and the
+            absorbing traction alike (the coupled geostatic start, coupling/geostatic.py,
+            chooses it so that the far field and the band are at rest together).
 
     Raises:
         FarFieldError: stresses were evaluated already (their form holds the old sigma0).
@@ -190,6 +196,12 @@ def set_initial_stress(ff: FarField, stress: Callable, gravity: Sequence[float] 
     sig0 = fem.Function(T)
     sig0.interpolate(lambda x: np.asarray(stress(x[:d].T), dtype=np.float64)
                      .reshape(-1, d * d).T)
+    if cell_stress is not None:
+        T0 = fem.TensorFunctionSpace(disc.mesh, ("DG", 0))
+        dsig = fem.Function(T0)
+        dsig.interpolate(lambda x: np.asarray(cell_stress(x[:d].T), dtype=np.float64)
+                         .reshape(-1, d * d).T)
+        sig0 = sig0 + dsig
     w = ufl.TestFunction(disc.V)
     form = -disc.stiffness_weight * ufl.inner(sig0, ufl.grad(w)) * ufl.dx
     if gravity is not None:

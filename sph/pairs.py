@@ -62,6 +62,15 @@ def pair_h_inverse(h_i, h_i_inverse, h_j):
 
 
 @njit(cache=True)
+def metric_times(mp, d0, d1, d2):
+    """(M d)_0, (M d)_1, (M d)_2: a (3, 3) metric M (a point's B^-T, or I) applied to the
+    pair vector d."""
+    return (mp[0, 0] * d0 + mp[0, 1] * d1 + mp[0, 2] * d2,
+            mp[1, 0] * d0 + mp[1, 1] * d1 + mp[1, 2] * d2,
+            mp[2, 0] * d0 + mp[2, 1] * d1 + mp[2, 2] * d2)
+
+
+@njit(cache=True)
 def point_shape_matrix(dim, n_real, i, shape_matrix, ghost_source, ghost_reflection):
     """The kernel-gradient correction's shape matrix B (dim, dim) of point i: its own for a
     real particle (i < n_real), R B_source R^T for a ghost (R its reflection)."""

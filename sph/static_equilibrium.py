@@ -25,8 +25,8 @@ from numba import njit, prange
 from scipy.sparse.linalg import LinearOperator, lsqr
 
 from .kernels import kernel_gradient_factor
-from .pairs import (SINGULAR_SHAPE_DETERMINANT, pair_h_inverse, point_shape_matrix, read_row,
-                    subtract_row)
+from .pairs import (SINGULAR_SHAPE_DETERMINANT, metric_times, pair_h_inverse, point_shape_matrix,
+                    read_row, subtract_row)
 
 
 def _deviatoric_basis():
@@ -67,10 +67,8 @@ def _pair_side(side, i, j, ci, cj, m, fac, metric, d0, d1, d2):
     through its metric, M_p d; shared by the operator and its transpose."""
     p = np.int64(i) if side == 0 else np.int64(j)
     coef = (ci * m[j] if side == 0 else cj * m[i]) * fac
-    mp = metric[p]
-    return (p, coef, mp[0, 0] * d0 + mp[0, 1] * d1 + mp[0, 2] * d2,
-            mp[1, 0] * d0 + mp[1, 1] * d1 + mp[1, 2] * d2,
-            mp[2, 0] * d0 + mp[2, 1] * d1 + mp[2, 2] * d2)
+    g0, g1, g2 = metric_times(metric[p], d0, d1, d2)
+    return p, coef, g0, g1, g2
 
 
 @njit(cache=True, parallel=True)

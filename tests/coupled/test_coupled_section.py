@@ -72,16 +72,21 @@ def test_geostatic_section_stays_at_rest_across_the_interface(subcycle):
     assert ("subcycled" in " ".join(sim.plan.describe())) is subcycle
     assert sim.band_report.imbalance_after < 1e-10
     # the far field's section stress at the start is the geostatic prestress (von Mises of
-    # the in-plane part), to the lumped projection's error rho g h
+    # the in-plane part), to the lumped projection's error rho g h, where it carries some of
+    # the soil (alpha > 0): in the zone where alpha = 0 its few cells of small stiffness
+    # weight take part of the coupled start's discrete equilibrium
+    # (coupling/coupled_geostatic.py; 20 kPa there, 1.5 kPa elsewhere)
+    from coupling.band import BandKinematics
     from coupling.geostatic import default_k0
     from coupling.outputs import far_field_section, von_mises_plane
     x, vm = far_field_section(sim)
+    carried = sim.plan.first(BandKinematics).band.far_field_share(x) > 0.0
     rho_g = 2350.0 * 9.81
     k0 = default_k0(sim.materials["soil"])
     sv = rho_g * x[:, 1]
     exact = von_mises_plane(np.stack([np.stack([k0 * sv, 0 * sv], 1),
                                       np.stack([0 * sv, sv], 1)], 1))
-    assert np.abs(vm - exact).max() < rho_g * 0.4   # outer element size 0.4 m
+    assert np.abs(vm - exact)[carried].max() < rho_g * 0.4   # outer element size 0.4 m
     assert exact.max() > 10 * rho_g * 0.4 * (1 - k0)
     ps = sim.particles
     x0 = ps.x[:ps.n_real].copy()

@@ -6,7 +6,10 @@ near field grew to 2.4 x 2.7 m and its soil cylinder to 6 m (docs/accuracy.md);
 soil_column, pounder_sph and column_collapse when the geostatic start became an
 equilibrium of the discrete equations and floor ghosts got the hydrostatic lift (docs/sph.md,
 section 3: soil_column's kinetic energy at step 40 fell from 1.7e-4 J to 1e-28 J,
-pounder_sph's from 0.063 J to 4e-27 J; column_collapse moved by the lift alone).
+pounder_sph's from 0.063 J to 4e-27 J; column_collapse moved by the lift alone); dr_crater
+again when its geostatic start became an equilibrium of the coupled discrete equations
+(docs/coupling.md, section 3: its soil's kinetic energy at step 40 fell from 0.016 J to
+1e-18 J).
 
 Reference: those recorded histories. The redesign left the arithmetic of four scenes
 unchanged (bitwise) and moved three by round-off: dr_crater by 1e-11 of a column's scale
