@@ -1,15 +1,18 @@
 """Energy and momentum budgets of a run, and the instability guard.
 
 E = kinetic + internal (SPH) + FE kinetic + FE strain + impactor kinetic + contact
-(penalty) + potential + absorbed (dashpots), the potential measured from the initial
-configuration (so E(0) has no arbitrary datum). The work of walls and supports is accounted
-so that E(t) - E(0) - W_ext(t) is zero for an exact scheme. energy_error is its largest magnitude over
-the run divided by the energy scale max(|E(0)|, largest KE + |internal| + |potential|);
-the scale has a floor, the preload strain energy of the far field and of the particles
-(preload_strain_energy), so that a run at rest under gravity is not measured against
-round-off. momentum_error is the largest |P(t) - P(0) - impulse(t)| divided by the largest
-of the sum of |m v| over the run (the net momentum of two colliding bodies can be zero) and
-gravity's impulse on the particles over one step, M |g| dt (a body at rest on a floor).
+(penalty) + potential + absorbed (dashpots) + damped (what the Rayleigh damping took out
+that no other part holds: the particles' mass part and the far field's damping; the
+particles' stiffness part is heat in the internal energy, docs/damping.md), the potential
+measured from the initial configuration (so E(0) has no arbitrary datum). The work of
+walls and supports is accounted so that E(t) - E(0) - W_ext(t) is zero for an exact
+scheme. energy_error is its largest magnitude over the run divided by the energy scale
+max(|E(0)|, largest KE + |internal| + |potential|); the scale has a floor, the preload
+strain energy of the far field and of the particles (preload_strain_energy), so that a run
+at rest under gravity is not measured against round-off. momentum_error is the largest
+|P(t) - P(0) - impulse(t)| divided by the largest of the sum of |m v| over the run (the net
+momentum of two colliding bodies can be zero) and gravity's impulse on the particles over
+one step, M |g| dt (a body at rest on a floor).
 """
 import numpy as np
 from numba import njit, prange
@@ -58,7 +61,8 @@ class Budget:
     def record(self, row, momentum_magnitude):
         e_parts = (row["kinetic_energy"] + row["internal_energy"] + row["fem_kinetic_energy"]
                    + row["fem_strain_energy"] + row["impactor_kinetic_energy"] + row["potential_energy"]
-                   + row.get("contact_energy", 0.0) + row["absorbed_energy"])
+                   + row.get("contact_energy", 0.0) + row["absorbed_energy"]
+                   + row.get("damped_energy", 0.0))
         p = np.array([row["momentum_x"], row["momentum_y"], row["momentum_z"]])
         if self.e0 is None:
             self.e0, self.p0 = e_parts, p

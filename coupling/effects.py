@@ -18,10 +18,12 @@ from typing import Callable
 
 import numpy as np
 
-from sph import kernels, stages
+from core.damping import rayleigh_coefficients
+from sph import kernels, material_damping, stages
 from sph.boundaries import NO_SLIP, SLIP
 
 from .materials import Elastic, SoilAndFoam, Tait
+from .validate import DAMPED_MODELS
 
 
 @dataclass(frozen=True)
@@ -183,6 +185,25 @@ def _far_field_step(model):
                          subcycle=coupled and scene.far_field.subcycle)]
 
 
+def rayleigh_damping(scene):
+    """(a0 [1/s], a1 [s]) of the scene's [damping] (core/damping.py); (0, 0) without it."""
+    dmp = scene.damping
+    return (0.0, 0.0) if dmp is None else rayleigh_coefficients(dmp.ratio, *dmp.frequencies)
+
+
+def _damped(part):
+    """wanted(scene): SPH bodies of a solid (DAMPED_MODELS) and a damping whose part
+    (0: mass, 1: stiffness) is not zero."""
+    return lambda s: (_sph(s) and rayleigh_damping(s)[part] > 0
+                      and any(s.materials[b.material].model in DAMPED_MODELS for b in s.bodies))
+
+
+def _damped_index(model):
+    """The particles of the elastic and MAT_005 materials, sorted."""
+    idx = [i for name, i in model.index.items() if isinstance(model.materials[name], (Elastic, SoilAndFoam))]
+    return np.sort(np.concatenate(idx)).astype(np.int64)
+
+
 def is_coupled(scene):
     """SPH bodies and a far field: a transition band ties them."""
     return bool(scene.bodies) and scene.far_field is not None
@@ -210,11 +231,21 @@ EFFECTS = (
     Effect("density", _sph, lambda m: [stages.DensityUpdate()]),
     Effect("variable_smoothing_length", lambda s: _sph(s) and s.sph.smoothing_length == "variable",
            lambda m: [stages.VariableSmoothingLength(m.scene.sph.h_min, m.scene.sph.h_max)]),
+    # Rayleigh damping (docs/damping.md): the material's stress back before it advances,
+    # its viscous stress added after, so that ghosts and eq. (18), (11) see the total
+    Effect("material_damping_restore", _damped(1),
+           lambda m: [material_damping.RestoreMaterialStress(_damped_index(m))]),
     Effect("material_stress", _sph,
            lambda m: [_material_stage(m.materials[name], idx) for name, idx in m.index.items()]),
+    Effect("material_damping_stiffness", _damped(1),
+           lambda m: [material_damping.RayleighViscousStress(_damped_index(m),
+                                                             rayleigh_damping(m.scene)[1])]),
     Effect("refresh_ghosts", _has(MIRRORS), lambda m: [stages.RefreshGhosts()]),
     # timestep
     Effect("cfl_time_step", _sph, lambda m: [stages.CflTimeStep(m.scene.run.cfl)]),
+    Effect("material_damping_time_step", _damped(1),
+           lambda m: [material_damping.RayleighTimeStep(_damped_index(m), *rayleigh_damping(m.scene),
+                                                        m.scene.run.cfl)]),
     Effect("far_field_time_step", _far_field_on_common_step, _far_field_time_step),
     # rates: momentum (18) and energy (11), corrections, body and wall forces, supports last
     Effect("predict_velocity", _sph, lambda m: [stages.PredictVelocity()]),
@@ -227,6 +258,9 @@ EFFECTS = (
            _momentum_correction),
     Effect("artificial_stress", lambda s: _sph(s) and s.sph.artificial_stress is not None,
            _artificial_stress),
+    Effect("material_damping_mass", _damped(0),
+           lambda m: [material_damping.RayleighMassDamping(_damped_index(m),
+                                                           rayleigh_damping(m.scene)[0])]),
     Effect("gravity", lambda s: _sph(s) and s.run.gravity is not None,
            lambda m: [stages.Gravity(np.array(m.scene.run.gravity))]),
     Effect("lennard_jones_walls", _has(("lennard_jones",)), _lennard_jones),
@@ -239,6 +273,9 @@ EFFECTS = (
     Effect("far_field_step", lambda s: s.far_field is not None, _far_field_step),
     # integrate
     Effect("leap_frog", _sph, lambda m: [stages.LeapFrog()]),
+    Effect("material_damping_mass_work", _damped(0),   # the kick's work: after the leap-frog
+           lambda m: [material_damping.RayleighMassWork(_damped_index(m),
+                                                        rayleigh_damping(m.scene)[0])]),
     Effect("pounder_motion", lambda s: s.impactor is not None, _pounder_motion),
     Effect("band_kinematics", is_coupled, _band_kinematics),   # after the leap-frog it overrides
 )

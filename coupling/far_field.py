@@ -31,10 +31,14 @@ def far_field_material(scene, materials):
 def far_field_options(scene):
     """fem.FarFieldOptions of [far_field]: dashpots on the outer boundary unless
     absorbing = false, rollers on the groups named (default: the mesh's symmetry planes),
-    the safety factor on the critical step."""
+    the safety factor on the critical step, the Rayleigh damping of [damping]."""
     from fem import FarFieldOptions
+
+    from .effects import rayleigh_damping
     ffs = scene.far_field
-    options = {"absorbing": None if ffs.absorbing else ()}
+    a0, a1 = rayleigh_damping(scene)
+    options = {"absorbing": None if ffs.absorbing else (), "rayleigh_mass": a0,
+               "rayleigh_stiffness": a1}
     if ffs.rollers is not None:
         options["rollers"] = tuple((g, ROLLER_AXIS[g]) for g in ffs.rollers)
     if ffs.cfl_safety is not None:
@@ -172,6 +176,7 @@ class FarFieldStep(Stage):
         row["fem_kinetic_energy"] += e.kinetic
         row["fem_strain_energy"] += e.strain
         row["absorbed_energy"] += e.absorbed
+        row["damped_energy"] += e.damped
         if not self.coupled:
             row["external_work"] += e.external_work
         mom = self.far_field.momentum()

@@ -132,7 +132,7 @@ class Simulation:
             "internal_energy": float(np.sum(ps.m[:n] * e)) if ps is not None else 0.0,
             "fem_kinetic_energy": 0.0, "fem_strain_energy": 0.0,
             "impactor_kinetic_energy": 0.0, "potential_energy": pe,
-            "absorbed_energy": 0.0, "external_work": ctx.work_external,
+            "absorbed_energy": 0.0, "damped_energy": 0.0, "external_work": ctx.work_external,
             "momentum_x": mom[0], "momentum_y": mom[1], "momentum_z": mom[2],
             "impulse_x": impulse[0], "impulse_y": impulse[1], "impulse_z": impulse[2],
             "impactor_z": 0.0, "impactor_vz": 0.0, "crater_depth": 0.0,

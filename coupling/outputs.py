@@ -14,8 +14,8 @@ import numpy as np
 HISTORY_COLUMNS = [
     "time", "step", "dt", "kinetic_energy", "internal_energy", "fem_kinetic_energy",
     "fem_strain_energy", "impactor_kinetic_energy", "potential_energy", "absorbed_energy",
-    "external_work", "total_energy", "energy_balance", "momentum_x", "momentum_y", "momentum_z",
-    "impulse_x", "impulse_y", "impulse_z", "impactor_z", "impactor_vz", "crater_depth",
+    "damped_energy", "external_work", "total_energy", "energy_balance", "momentum_x", "momentum_y",
+    "momentum_z", "impulse_x", "impulse_y", "impulse_z", "impactor_z", "impactor_vz", "crater_depth",
 ]
 
 
@@ -171,8 +171,10 @@ def plot_energy(rows, path):
                        ("fem_kinetic_energy", "FE kinetic"), ("fem_strain_energy", "FE strain"),
                        ("impactor_kinetic_energy", "pounder kinetic"),
                        ("potential_energy", "potential"), ("absorbed_energy", "absorbed"),
+                       ("damped_energy", "damped (Rayleigh)"),
+                       ("damping_heat", "Rayleigh heat (in SPH internal)"),
                        ("external_work", "work of walls/supports"), ("total_energy", "total")]:
-        y = np.array([r[key] for r in rows])
+        y = np.array([r.get(key, 0.0) for r in rows])
         if np.any(y != 0):
             ax.plot(t, y, label=label, lw=2.2 if key == "total_energy" else 1.2)
     ax.set_xlabel("time [s]")

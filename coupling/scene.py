@@ -23,6 +23,7 @@ MM_S_TONNE = {
     "density": 1e12, "stress": 1e6, "stress2": 1e12, "mass": 1e3, "none": 1.0,
     "strength": 1e-6,  # m^2/s^2 from mm^2/s^2
     "force": 1.0,      # tonne mm/s^2 = N
+    "frequency": 1.0,  # Hz
 }
 UNIT_SYSTEMS = ("SI", "mm-s-tonne")
 
@@ -60,6 +61,10 @@ CFL_LIMIT = 0.7
 def cfl_factor(v):
     return None if 0 < v <= CFL_LIMIT else (f"must be in (0, {CFL_LIMIT:g}] (above it the "
                                             "pounder scenes' energy budget breaks 2%)")
+
+
+def damping_ratio(v):
+    return None if 0 <= v < 1 else "must be in [0, 1)"
 
 
 def poisson(v):
@@ -215,9 +220,16 @@ SCHEMA = {
         "pull_time": Key(float, None, "time", non_negative),
         "pull_velocity": Key(float, None, "velocity", positive),
     },
+    # Rayleigh material damping C = a0 M + a1 K of the solids (particles of elastic and
+    # soil_and_foam materials, and the far field): the ratio at the two frequencies
+    # [f1, f2], 0 <= f1 < f2 (core/damping.py, docs/damping.md)
+    "damping": {
+        "ratio": Key(float, REQUIRED, "none", damping_ratio),
+        "frequencies": Key(VEC, REQUIRED, "frequency"),
+    },
 }
 OPTIONAL_SECTIONS = {"initial_stress", "artificial_stress", "lennard_jones", "impactor",
-                     "far_field", "load", "sph"}
+                     "far_field", "load", "sph", "damping"}
 
 
 def _plain(value):

@@ -82,6 +82,7 @@ def validate(scene):
     _check_supports(scene, positions)
     _check_initial_stress(scene, positions)
     _check_impactor(scene)
+    _check_damping(scene)
     if scene.far_field is not None:
         _check_far_field(scene, positions)
 
@@ -259,6 +260,28 @@ def _check_impactor(scene):
                               else ("pull_velocity", "pull_time"))
             raise SceneError(f"impactor.{given}: needs impactor.{missing} (the pull-out is "
                              "given by both)")
+
+
+# ------------------------------------------------------------------ damping
+#: the material models the Rayleigh damping acts on (a Tait fluid has no stiffness to damp)
+DAMPED_MODELS = ("elastic", "soil_and_foam")
+
+
+def _check_damping(scene):
+    """[damping]: two frequencies 0 <= f1 < f2 and a solid to damp."""
+    dmp = scene.damping
+    if dmp is None:
+        return
+    f = dmp.frequencies
+    if len(f) != 2:
+        raise SceneError(f"damping.frequencies: needs two frequencies [f1, f2] in Hz, got {len(f)}")
+    if not 0.0 <= f[0] < f[1]:
+        raise SceneError(f"damping.frequencies: needs 0 <= f1 < f2, got [{f[0]:g}, {f[1]:g}] Hz")
+    solids = [b.material for b in scene.bodies
+              if scene.materials[b.material].model in DAMPED_MODELS]
+    if not solids and scene.far_field is None:
+        raise SceneError("damping: the scene has no elastic or soil_and_foam body and no far "
+                         "field to damp")
 
 
 # ------------------------------------------------------------------ far field

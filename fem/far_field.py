@@ -3,11 +3,13 @@ and 3-D): the FarField, its state, its time stepping and its energies.
 
 Equation of motion (small strain, tension-positive stress):
 
-    M a = f_c + f_ext - K u - C v,
+    M a = f_c + f_ext - K u - C v - C_R v,   C_R = a0 M + a1 K,
 
 K and the row-sum lumped mass M as in ``fem.assembly``, the dashpots C and the constrained
 components as in ``fem.boundary_conditions``, f_c a constant force (``fem.initial_state``:
-gravity and the boundary loads it balances, or an initial stress), f_ext the forces added each step.
+gravity and the boundary loads it balances, or an initial stress), f_ext the forces added each step,
+C_R the Rayleigh material damping (FarFieldOptions.rayleigh_mass a0, rayleigh_stiffness a1;
+core.damping gives them from a damping ratio; absent when both are 0).
 Integrated by central differences (``fem.kernels``).
 
 Energies are of the motion about the reference state u_ref (u0 after a preload, else 0):
@@ -128,6 +130,15 @@ class FarField:
         self._dirty = False
         self._ws_a = np.zeros((d, d))
         self._ws_b = np.zeros(d)
+        self._damped = 0.0
+        o = self.options
+        self._rayleigh = o.rayleigh_mass > 0.0 or o.rayleigh_stiffness > 0.0
+        if self._rayleigh:  # [4]: the damped energy of the step
+            self._sums = np.zeros(5)
+            self._glob = np.zeros(5)
+            self._ku_prev = np.zeros(nd)   # K u^{n-1}
+            self._kv = np.zeros(nd)        # K v^{n-1/2}
+            self._kv_vec = self.u.vector.duplicate()
 
     def _build_boundary_conditions(self):
         """Free components, inverse masses (zero where held or massless) and dashpots."""
@@ -266,10 +277,11 @@ class FarField:
 
     def _restart(self, clear_forces: bool = True) -> None:
         """The run restarts from the current (u, v) with a half step (dt_prev = 0), the
-        absorbed energy and the external work reset, the forces added so far cleared (unless
-        clear_forces is False: the preload keeps them)."""
+        absorbed and damped energies and the external work reset, the forces added so far
+        cleared (unless clear_forces is False: the preload keeps them)."""
         self._dt_prev = 0.0
         self._absorbed = 0.0
+        self._damped = 0.0
         self._work = 0.0
         if clear_forces:
             self._f_ext_all[:] = 0.0
@@ -311,7 +323,8 @@ class FarField:
                         0.5 * np.dot(w, ku - self._ku_ref)])
         glob = np.empty(2)
         self.comm.Allreduce(loc, glob, op=MPI.SUM)
-        self._energies = FarFieldEnergies(glob[0], glob[1], self._absorbed, self._work)
+        self._energies = FarFieldEnergies(glob[0], glob[1], self._absorbed, self._work,
+                                          self._damped)
 
     # ------------------------------------------------------------------ time stepping
     @property
@@ -330,7 +343,16 @@ class FarField:
         return self._steps
 
     def critical_time_step(self, safety: float | None = None) -> float:
-        """Explicit step limit: safety * min_e(h_e) / c_p over all cells of all ranks [s].
+        """Explicit step limit [s]: dt_0 = safety * min_e(h_e) / c_p over all cells of all
+        ranks, reduced by stiffness-proportional damping to
+
+            dt_0 (sqrt(1 + zeta^2) - zeta),   zeta = a1 omega / 2,   omega = 2 / dt_0,
+
+        the central-difference limit (2 / omega)(sqrt(1 + zeta^2) - zeta) of a mode damped
+        by the lagged a1 K v^{n-1/2} (Hughes 1987, sec. 9.1), taken at the frequency
+        omega = 2 / dt_0 >= omega_max that dt_0 stands for; the limit falls with omega, so
+        this bounds every mode. The centred mass part a0 M leaves the limit unchanged
+        (docs/far_field.md, "Material damping").
 
         h_e is the smallest altitude of cell e, d V_e / (largest facet measure), the length
         a P wave crosses; ``safety`` defaults to options.cfl_safety (DEFAULT_CFL_SAFETY).
@@ -338,7 +360,12 @@ class FarField:
         s = self.options.cfl_safety if safety is None else safety
         if self._h_min is None:  # collective, once
             self._h_min = self.ops.min_altitude(self.comm)
-        return s * self._h_min / self.material.p_wave_speed
+        dt = s * self._h_min / self.material.p_wave_speed
+        a1 = self.options.rayleigh_stiffness
+        if a1 > 0.0:
+            zeta = a1 / dt  # a1 omega / 2 at omega = 2 / dt
+            dt = dt / (math.sqrt(1.0 + zeta * zeta) + zeta)  # = dt (sqrt(1 + z^2) - z)
+        return dt
 
     def step(self, dt: float) -> FarFieldEnergies:
         """Advance one explicit step of size dt [s] (module docstring of fem.kernels).
@@ -359,22 +386,52 @@ class FarField:
         sums = self._sums
         sums[:] = 0.0
         dash = self._dashpots
-        if dash.nodes.size:
-            kernels.advance_dashpot_nodes(h, dash.nodes, dash.c, dash.free, dash.mass, v, ku,
-                                          self._f_const, self._f_ext, self._ws_a, self._ws_b,
-                                          sums)
-        kernels.advance_free_dofs(h, dt, self._inv_m, self.ops.m_dof, u, v, ku, self._ku_ref,
-                                  self._u_ref, self._f_const, self._f_ext, sums)
+        if self._rayleigh:
+            self._damped_update(h, dt, u, v, ku)
+        else:
+            if dash.nodes.size:
+                kernels.advance_dashpot_nodes(h, dash.nodes, dash.c, dash.free, dash.mass, v,
+                                              ku, self._f_const, self._f_ext, self._ws_a,
+                                              self._ws_b, sums)
+            kernels.advance_free_dofs(h, dt, self._inv_m, self.ops.m_dof, u, v, ku,
+                                      self._ku_ref, self._u_ref, self._f_const, self._f_ext,
+                                      sums)
         glob = self._glob
         self.comm.Allreduce(sums, glob, op=MPI.SUM)
         self._absorbed += glob[2]
         self._work += glob[3]
-        self._energies = FarFieldEnergies(glob[0], glob[1], self._absorbed, self._work)
+        if self._rayleigh:
+            self._damped += glob[4]
+        self._energies = FarFieldEnergies(glob[0], glob[1], self._absorbed, self._work,
+                                          self._damped)
         self._dt_prev = dt
         self._time += dt
         self._steps += 1
         self._dirty = True
         return self._energies
+
+    def _damped_update(self, h, dt, u, v, ku):
+        """The velocity and displacement update of ``step`` with Rayleigh damping (kernels
+        ``*_damped``). K v^{n-1/2} comes from K u^n - K u^{n-1}; after a restart (dt_prev = 0,
+        no K u^{n-1}) it is one extra mat-vec on v, whose owned entries are current (the
+        mat-vec reads no ghost values of its argument; _restart has synced them anyway)."""
+        a0, a1 = float(self.options.rayleigh_mass), float(self.options.rayleigh_stiffness)
+        kv = self._kv
+        if a1 > 0.0:
+            if self._dt_prev > 0.0:
+                kernels.compute_stiffness_rate(ku, self._dt_prev, self._ku_prev, kv)
+            else:
+                self.K.mult(self.v.vector, self._kv_vec)
+                kv[:] = self._kv_vec.array_r[:kv.size]
+                self._ku_prev[:] = ku
+        dash, sums = self._dashpots, self._sums
+        if dash.nodes.size:
+            kernels.advance_dashpot_nodes_damped(h, a0, a1, dash.nodes, dash.c, dash.free,
+                                                 dash.mass, v, ku, kv, self._f_const,
+                                                 self._f_ext, self._ws_a, self._ws_b, sums)
+        kernels.advance_free_dofs_damped(h, dt, a0, a1, self._inv_m, self.ops.m_dof, u, v, ku,
+                                         kv, self._ku_ref, self._u_ref, self._f_const,
+                                         self._f_ext, sums)
 
     def advance(self, dt: float, substeps: int) -> FarFieldEnergies:
         """``substeps`` steps of dt [s], the external forces added since the last step

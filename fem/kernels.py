@@ -13,11 +13,39 @@ Constrained components (rollers, clamps) have zero inverse mass and keep v = 0.
 Energies (exact balance for constant dt, Hughes 1987 sec. 9.1):
     E^{n+1/2} = 1/2 v^{n+1/2} M v^{n+1/2} + 1/2 w^{n+1} . K w^n,   w = u - u_ref,
     E^{n+1/2} - E^{n-1/2} = h vbar . f_ext^n - h vbar C vbar,  vbar = (v^{n+1/2} + v^{n-1/2}) / 2.
+
+Rayleigh damping C_R = a0 M + a1 K (the ``*_damped`` kernels; the others are the undamped
+step, unchanged): the mass part is centred like the dashpots, the stiffness part lagged,
+
+    M (v^{n+1/2} - v^{n-1/2}) / h = ... - a0 M vbar - a1 K v^{n-1/2},
+    K v^{n-1/2} = (K u^n - K u^{n-1}) / dt_prev   (no extra mat-vec),
+
+and the work of these forces, h vbar . (a0 M vbar + a1 K v^{n-1/2}), is the damped energy:
+E^{n+1/2} - E^{n-1/2} = h vbar . f_ext^n - h vbar C vbar - that work (docs/far_field.md).
 """
 
 from __future__ import annotations
 
 from numba import njit
+
+
+@njit(cache=True)
+def _solve_small_spd(a, b):
+    """b <- a^-1 b for a small SPD a (d, d), Gaussian elimination without pivoting; a is
+    overwritten by its factor."""
+    d = a.shape[0]
+    for p in range(d):
+        piv = a[p, p]
+        for q in range(p + 1, d):
+            fct = a[q, p] / piv
+            for c in range(p, d):
+                a[q, c] -= fct * a[p, c]
+            b[q] -= fct * b[p]
+    for p in range(d - 1, -1, -1):
+        s = b[p]
+        for c in range(p + 1, d):
+            s -= a[p, c] * b[c]
+        b[p] = s / a[p, p]
 
 
 @njit(cache=True)
@@ -50,19 +78,7 @@ def advance_dashpot_nodes(h, nodes, c_blocks, free, mass, v, ku, f_const, f_ext,
                 work_a[a, b] = 0.5 * c_blocks[k, a, b] * free[k, b]
             work_a[a, a] += mh
             work_b[a] = r
-        # Gaussian elimination without pivoting: the matrix is SPD (M/h + C/2, C >= 0)
-        for p in range(d):
-            piv = work_a[p, p]
-            for q in range(p + 1, d):
-                fct = work_a[q, p] / piv
-                for b in range(p, d):
-                    work_a[q, b] -= fct * work_a[p, b]
-                work_b[q] -= fct * work_b[p]
-        for p in range(d - 1, -1, -1):
-            s = work_b[p]
-            for b in range(p + 1, d):
-                s -= work_a[p, b] * work_b[b]
-            work_b[p] = s / work_a[p, p]
+        _solve_small_spd(work_a, work_b)  # M/h + C/2 is SPD (C >= 0)
         # work_b = v+ ; energy terms with vbar = (v- + v+)/2
         for a in range(d):
             vbar_a = 0.5 * (v[base + a] + work_b[a])
@@ -102,6 +118,100 @@ def advance_free_dofs(h, dt, inv_m, mass, u, v, ku, ku_ref, u_ref, f_const, f_ex
     out_sums[0] = ke
     out_sums[1] = se
     out_sums[3] += work
+
+
+@njit(cache=True)
+def compute_stiffness_rate(ku, dt_prev, out_ku_prev, out_kv):
+    """K v^{n-1/2} = (K u^n - K u^{n-1}) / dt_prev, from the mat-vec the step does anyway.
+
+    ku (n,) = K u^n [N]; dt_prev [s] > 0; out_ku_prev (n,) K u^{n-1} on entry, overwritten
+    by K u^n; out_kv (n,) overwritten [N/s]. u^n - u^{n-1} = dt_prev v^{n-1/2} is the
+    update of the last step, so this is K v^{n-1/2} up to the rounding of u (relative
+    error ~ eps |u| / (dt |v|), 1e-10 for a 5 mm preload settlement moved by 10 nm a step).
+    """
+    for i in range(ku.shape[0]):
+        out_kv[i] = (ku[i] - out_ku_prev[i]) / dt_prev
+        out_ku_prev[i] = ku[i]
+
+
+@njit(cache=True)
+def advance_dashpot_nodes_damped(h, a0, a1, nodes, c_blocks, free, mass, v, ku, kv, f_const,
+                                 f_ext, work_a, work_b, out_sums):
+    """advance_dashpot_nodes with Rayleigh damping: (M/h + C/2 + a0 M/2) v+ =
+    (M/h - C/2 - a0 M/2) v- + f_c + f_ext - K u - a1 K v-.
+
+    As advance_dashpot_nodes, and a0 [1/s], a1 [s], kv (n*d,) = K v^{n-1/2} [N/s];
+    out_sums (5,): [4] += damped energy h vbar . (a0 M vbar + a1 K v-) [J] (free components).
+    """
+    d = c_blocks.shape[1]
+    absorbed = 0.0
+    work = 0.0
+    damped = 0.0
+    for k in range(nodes.shape[0]):
+        base = nodes[k] * d
+        mh = mass[k] / h
+        ma = 0.5 * a0 * mass[k]
+        for a in range(d):
+            if free[k, a] == 0.0:
+                for b in range(d):
+                    work_a[a, b] = 0.0
+                work_a[a, a] = 1.0
+                work_b[a] = 0.0
+                continue
+            r = (f_const[base + a] + f_ext[base + a] - ku[base + a] - a1 * kv[base + a]
+                 + (mh - ma) * v[base + a])
+            for b in range(d):
+                r -= 0.5 * c_blocks[k, a, b] * v[base + b] * free[k, b]
+                work_a[a, b] = 0.5 * c_blocks[k, a, b] * free[k, b]
+            work_a[a, a] += mh + ma
+            work_b[a] = r
+        _solve_small_spd(work_a, work_b)  # M/h + C/2 + a0 M/2 is SPD
+        for a in range(d):
+            vbar_a = 0.5 * (v[base + a] + work_b[a])
+            cv = 0.0
+            for b in range(d):
+                cv += c_blocks[k, a, b] * free[k, b] * 0.5 * (v[base + b] + work_b[b])
+            absorbed += h * vbar_a * cv * free[k, a]
+            damped += h * vbar_a * (2.0 * ma * vbar_a + a1 * kv[base + a]) * free[k, a]
+            work += h * vbar_a * f_ext[base + a]
+        for a in range(d):
+            v[base + a] = work_b[a]
+    out_sums[2] += absorbed
+    out_sums[3] += work
+    out_sums[4] += damped
+
+
+@njit(cache=True)
+def advance_free_dofs_damped(h, dt, a0, a1, inv_m, mass, u, v, ku, kv, ku_ref, u_ref, f_const,
+                             f_ext, out_sums):
+    """advance_free_dofs with Rayleigh damping: at dofs with inv_m > 0,
+    (1 + h a0 / 2) v+ = (1 - h a0 / 2) v- + h inv_m (f_c + f_ext - K u - a1 K v-).
+
+    As advance_free_dofs, and a0 [1/s], a1 [s], kv (n,) = K v^{n-1/2} [N/s];
+    out_sums (5,): [4] += damped energy h vbar (a0 m vbar + a1 K v-) [J]. Held, dashpot and
+    massless dofs (inv_m = 0) get no damping force here, so none is counted.
+    """
+    ke = 0.0
+    se = 0.0
+    work = 0.0
+    damped = 0.0
+    c = 0.5 * h * a0
+    for i in range(u.shape[0]):
+        if inv_m[i] > 0.0:
+            v_old = v[i]
+            v[i] = ((1.0 - c) * v_old
+                    + h * inv_m[i] * (f_const[i] + f_ext[i] - ku[i] - a1 * kv[i])) / (1.0 + c)
+            vbar = 0.5 * (v_old + v[i])
+            work += h * vbar * f_ext[i]
+            damped += h * vbar * (a0 * mass[i] * vbar + a1 * kv[i])
+        u[i] += dt * v[i]
+        ke += 0.5 * mass[i] * v[i] * v[i]
+        se += 0.5 * (u[i] - u_ref[i]) * (ku[i] - ku_ref[i])
+        f_ext[i] = 0.0
+    out_sums[0] = ke
+    out_sums[1] = se
+    out_sums[3] += work
+    out_sums[4] += damped
 
 
 @njit(cache=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -35,6 +36,10 @@ class FarFieldOptions:
             on mass and stiffness: the far field's share alpha of a transition band.
         stiffness_weight: the same for the stiffness alone (default: cell_weight); the
             coupling calibrates it so that a uniform stress is an equilibrium.
+        rayleigh_mass: a0 [1/s] of the Rayleigh damping C_R = a0 M + a1 K (damping ratio
+            a0 / (2 omega) + a1 omega / 2 at angular frequency omega; core.damping gives
+            a0, a1 from a ratio over a frequency band). 0: none.
+        rayleigh_stiffness: a1 [s] of C_R; it lowers ``critical_time_step``. 0: none.
     """
 
     rollers: tuple[tuple[str, int], ...] | None = None
@@ -44,6 +49,8 @@ class FarFieldOptions:
     static_solver: str = "auto"
     cell_weight: Callable | None = None
     stiffness_weight: Callable | None = None
+    rayleigh_mass: float = 0.0
+    rayleigh_stiffness: float = 0.0
 
     def check(self) -> None:
         """Raise FarFieldError for a numerical option out of range (the groups are checked
@@ -53,6 +60,12 @@ class FarFieldOptions:
         if self.static_solver not in ("auto", "direct", "cg"):
             raise FarFieldError(f"option 'static_solver' must be 'auto', 'direct' or 'cg', "
                                 f"got {self.static_solver!r}")
+        for name in ("rayleigh_mass", "rayleigh_stiffness"):
+            val = getattr(self, name)
+            if not (isinstance(val, (int, float)) and not isinstance(val, bool)
+                    and math.isfinite(val) and val >= 0.0):
+                raise FarFieldError(f"option '{name}' must be a finite number >= 0, "
+                                    f"got {val!r}")
 
 
 @dataclass(frozen=True)
@@ -78,14 +91,17 @@ class FarFieldEnergies:
 
     After a step to t^{n+1}: kinetic = 1/2 v^{n+1/2} M v^{n+1/2}; strain =
     1/2 w^{n+1} K w^n (w = u - u_ref), both at t^{n+1/2}; absorbed: accumulated dashpot
-    dissipation; external_work: accumulated work of ``add_nodal_forces``.
-    kinetic + strain + absorbed - external_work is constant for constant dt (round-off).
+    dissipation; external_work: accumulated work of ``add_nodal_forces``; damped:
+    accumulated work of the Rayleigh damping forces (0 without them).
+    kinetic + strain + absorbed + damped - external_work is constant for constant dt
+    (round-off): E(t) - E(0) = W_ext - absorbed - damped.
     """
 
     kinetic: float
     strain: float
     absorbed: float
     external_work: float
+    damped: float = 0.0
 
     @property
     def mechanical(self) -> float:
