@@ -20,6 +20,7 @@ balanced exactly by K u_ref and drop out of the energy budget.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -34,8 +35,20 @@ from fem.assembly import Discretisation
 from fem.boundary_conditions import SUPPORT_GROUP, build_dashpots, free_components, resolve
 from fem.distribute import build_distributed_mesh, run_on_root
 from fem.material import ElasticMaterial
-from fem.options import FarFieldEnergies, FarFieldOptions, NodeSet
+from fem.options import FarFieldEnergies, FarFieldOptions, NodeSet, OmegaMaxEstimate
 from meshes.record import Group, MeshRecord
+
+#: The Lanczos estimate of omega_max (FarField.omega_max_estimate): converged when the top
+#: Ritz pair's residual beta_k |s_k| is below LANCZOS_RTOL times its Ritz value (then the
+#: Ritz value is an eigenvalue to about LANCZOS_RTOL^2 / gap, round-off); at most
+#: LANCZOS_MAX_ITERATIONS mat-vecs (20-60 on the meshes measured), else the Gershgorin bound.
+LANCZOS_RTOL = 1e-8
+LANCZOS_MAX_ITERATIONS = 300
+#: Factor on the converged top Ritz value theta_max (omega^2 units): theta_max <= lambda_max,
+#: and a random start misses the top eigenvector only if it is almost orthogonal to it; then
+#: Lanczos converges to a neighbour, within a few % on these meshes (lambda_2 / lambda_1 =
+#: 0.90-0.99). 1.05 on omega^2 is 2.5% on omega.
+OMEGA_MAX_MARGIN = 1.05
 
 
 def _mesh_record(mesh) -> MeshRecord:
@@ -46,6 +59,18 @@ def _mesh_record(mesh) -> MeshRecord:
         raise FarFieldError("rank 0 needs a MeshRecord or a mesh file path")
     from meshes.io import read_mesh
     return read_mesh(mesh)
+
+
+def _hashed_unit_values(global_ids: np.ndarray, dim: int) -> np.ndarray:
+    """(n * dim,) pseudo-random values in [-1, 1) from (global node id, component) alone
+    (splitmix64), so that a start vector is the same on any partition."""
+    key = (global_ids.astype(np.uint64)[:, None] * np.uint64(dim)
+           + np.arange(dim, dtype=np.uint64)[None, :]).ravel()
+    z = key + np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return (z >> np.uint64(11)).astype(np.float64) * 2.0 ** -52 - 1.0
 
 
 class FarField:
@@ -103,9 +128,9 @@ class FarField:
         self._nodesets: dict[str, NodeSet] = {}
         self._sigma0 = None   # the initial stress of set_initial_stress (fem.initial_state)
         self._stress = None   # fem.stress.NodalStress, built by the first call of stresses
-        self._h_min = None
+        self._omega = None    # OmegaMaxEstimate, made by omega_max_estimate (a1 > 0: lazily)
         self._update_energies_at_rest()
-        self.critical_time_step()  # collective: computes the smallest altitude once
+        self._h_min = self.ops.min_altitude(self.comm)  # collective, once
 
     def _build_state(self):
         d, nd = self.dim, self.ops.n_owned_dofs
@@ -247,6 +272,7 @@ class FarField:
         self.ops.add_lumped_mass(self._idx(nodes, ghosts=True), masses)
         self._build_boundary_conditions()
         self._update_energies_at_rest()
+        self._omega = None   # M changed: omega_max is estimated again when next asked for
 
     def add_nodal_forces(self, nodes, forces) -> None:
         """Add external forces (k, dim) [N] on local ``nodes`` for the next step only.
@@ -344,18 +370,23 @@ class FarField:
 
     def critical_time_step(self, safety: float | None = None) -> float:
         """Explicit step limit [s]: dt_0 = safety * min_e(h_e) / c_p over all cells of all
-        ranks, reduced by stiffness-proportional damping to
+        ranks; with stiffness-proportional damping (a1 > 0)
 
-            dt_0 (sqrt(1 + zeta^2) - zeta),   zeta = a1 omega / 2,   omega = 2 / dt_0,
+            min(dt_0, s_R (2 / omega)(sqrt(1 + zeta^2) - zeta)),   zeta = a1 omega / 2,
 
-        the central-difference limit (2 / omega)(sqrt(1 + zeta^2) - zeta) of a mode damped
-        by the lagged a1 K v^{n-1/2} (Hughes 1987, sec. 9.1), taken at the frequency
-        omega = 2 / dt_0 >= omega_max that dt_0 stands for; the limit falls with omega, so
-        this bounds every mode. The centred mass part a0 M leaves the limit unchanged
-        (docs/far_field.md, "Material damping").
+        (2 / omega)(sqrt(1 + zeta^2) - zeta) being the central-difference limit of a mode
+        damped by the lagged a1 K v^{n-1/2} (Hughes 1987, sec. 9.1), at omega the upper bound
+        of omega_max from ``omega_max_estimate`` (the limit falls with omega, so this bounds
+        every mode), s_R = options.rayleigh_step_safety (DEFAULT_RAYLEIGH_STEP_SAFETY). The
+        centred mass part a0 M leaves the limit unchanged (docs/far_field.md, "Material
+        damping"). Without a1 it is dt_0 as it always was.
 
         h_e is the smallest altitude of cell e, d V_e / (largest facet measure), the length
-        a P wave crosses; ``safety`` defaults to options.cfl_safety (DEFAULT_CFL_SAFETY).
+        a P wave crosses; ``safety`` (on dt_0 only) defaults to options.cfl_safety
+        (DEFAULT_CFL_SAFETY).
+
+        Collective with a1 > 0 on the first call and on the first after
+        ``add_lumped_mass`` (the estimate is made then); local otherwise.
         """
         s = self.options.cfl_safety if safety is None else safety
         if self._h_min is None:  # collective, once
@@ -363,9 +394,80 @@ class FarField:
         dt = s * self._h_min / self.material.p_wave_speed
         a1 = self.options.rayleigh_stiffness
         if a1 > 0.0:
-            zeta = a1 / dt  # a1 omega / 2 at omega = 2 / dt
-            dt = dt / (math.sqrt(1.0 + zeta * zeta) + zeta)  # = dt (sqrt(1 + z^2) - z)
+            omega = self.omega_max_estimate().omega_max
+            if omega > 0.0:
+                zeta = 0.5 * a1 * omega
+                limit = 2.0 / (omega * (math.sqrt(1.0 + zeta * zeta) + zeta))
+                dt = min(dt, self.options.rayleigh_step_safety * limit)
         return dt
+
+    def omega_max_estimate(self) -> OmegaMaxEstimate:
+        """An upper bound of omega_max, omega_max^2 the largest eigenvalue of M^-1 K on the
+        dofs the step moves with their mass: free components with m > 0, dashpot nodes
+        included (their C only damps), held and massless ones excluded (zero inverse mass).
+
+        Made once (collectively) at the first call, and again after ``add_lumped_mass``:
+        Lanczos on M^-1/2 K M^-1/2 (one K.mult an iteration, from a start vector hashed from
+        the global node ids, so the same on any partition) to a Ritz residual below LANCZOS_RTOL
+        times the top Ritz value theta_max <= omega_max^2; the bound is then
+        min(gershgorin^2, OMEGA_MAX_MARGIN theta_max), the Gershgorin bound
+        max_i sum_j |K_ij| / m_i (>= omega_max^2) alone if it did not converge.
+        """
+        if self._omega is None:
+            self._omega = self._estimate_omega_max()
+        return self._omega
+
+    def _estimate_omega_max(self) -> OmegaMaxEstimate:
+        t0 = time.perf_counter()
+        comm, d, nd = self.comm, self.dim, self.ops.n_owned_dofs
+        m = np.repeat(self.ops.m_node, d)
+        moving = (self._free.ravel() > 0) & (m > 0)
+        inv_m = np.divide(1.0, m, out=np.zeros_like(m), where=moving)
+        # Gershgorin on the rows of M^-1 K that move (all columns: a bound of the free block)
+        ai, _, av = self.K.getValuesCSR()
+        np.abs(av, out=av)
+        rows = np.zeros(nd)
+        if av.size:
+            nz = np.diff(ai) > 0
+            rows[nz] = np.add.reduceat(av, ai[:-1][nz])
+        del ai, av
+        gersh = comm.allreduce(float((rows * inv_m).max(initial=0.0)), op=MPI.MAX)
+        # Lanczos on A = D K D, D = M^-1/2 on the moving dofs (0 elsewhere)
+        dsq = np.sqrt(inv_m)
+        q = _hashed_unit_values(self.ops.global_ids[:self.ops.n_owned], d) * moving
+        norm = math.sqrt(comm.allreduce(float(np.dot(q, q)), op=MPI.SUM))
+        theta, k, converged = 0.0, 0, True
+        if norm > 0.0:
+            q /= norm
+            q_prev = np.zeros(nd)
+            x, y = self.u.vector.duplicate(), self.u.vector.duplicate()
+            alphas, betas, beta = [], [], 0.0
+            converged = False
+            while k < LANCZOS_MAX_ITERATIONS:
+                k += 1
+                x.array[:nd] = dsq * q
+                self.K.mult(x, y)   # reads no ghost values of x
+                w = dsq * y.array_r[:nd]
+                alpha = comm.allreduce(float(np.dot(q, w)), op=MPI.SUM)
+                w -= alpha * q
+                w -= beta * q_prev
+                beta = math.sqrt(comm.allreduce(float(np.dot(w, w)), op=MPI.SUM))
+                alphas.append(alpha)
+                lam, vec = np.linalg.eigh(np.diag(alphas) + np.diag(betas, 1)
+                                          + np.diag(betas, -1))
+                theta = max(float(lam[-1]), 0.0)
+                if beta * abs(vec[-1, -1]) <= LANCZOS_RTOL * theta or beta <= 1e-14 * theta:
+                    converged = True   # (a closed Krylov space: theta is an eigenvalue)
+                    break
+                betas.append(beta)
+                q_prev, q = q, w / beta
+            x.destroy()
+            y.destroy()
+        lam_max = min(gersh, OMEGA_MAX_MARGIN * theta) if converged else gersh
+        return OmegaMaxEstimate(omega_max=math.sqrt(lam_max), ritz=math.sqrt(theta),
+                                gershgorin=math.sqrt(gersh), margin=OMEGA_MAX_MARGIN,
+                                iterations=k, converged=converged,
+                                seconds=time.perf_counter() - t0)
 
     def step(self, dt: float) -> FarFieldEnergies:
         """Advance one explicit step of size dt [s] (module docstring of fem.kernels).

@@ -17,6 +17,15 @@ from core.errors import FarFieldError
 #: 2 / omega_max is 1.03-1.95 times min_e(h_e) / c_p on gmsh meshes (docs/far_field.md).
 DEFAULT_CFL_SAFETY = 0.5
 
+#: Safety factor on the stiffness-damped limit (2 / omega)(sqrt(1 + zeta^2) - zeta) in
+#: ``critical_time_step`` (a1 > 0), omega an upper bound of omega_max from a Lanczos
+#: estimate of the lumped system (FarField.omega_max_estimate). The estimate is the
+#: eigenvalue itself, not an element bound, so the factor only has to cover a step that
+#: changes from step to step (subcycling, the coupled step): for a single mode with
+#: zeta_K >= 0.2, steps at 0.9 x the limit that jitter by -30% or alternate 1 : 0.7 decay
+#: (20 000 steps; docs/far_field.md, "Material damping (Rayleigh)").
+DEFAULT_RAYLEIGH_STEP_SAFETY = 0.9
+
 
 @dataclass(frozen=True)
 class FarFieldOptions:
@@ -40,6 +49,8 @@ class FarFieldOptions:
             a0 / (2 omega) + a1 omega / 2 at angular frequency omega; core.damping gives
             a0, a1 from a ratio over a frequency band). 0: none.
         rayleigh_stiffness: a1 [s] of C_R; it lowers ``critical_time_step``. 0: none.
+        rayleigh_step_safety: factor on the stiffness-damped step limit at the estimated
+            omega_max in ``critical_time_step`` (a1 > 0 only), in (0, 1].
     """
 
     rollers: tuple[tuple[str, int], ...] | None = None
@@ -51,6 +62,7 @@ class FarFieldOptions:
     stiffness_weight: Callable | None = None
     rayleigh_mass: float = 0.0
     rayleigh_stiffness: float = 0.0
+    rayleigh_step_safety: float = DEFAULT_RAYLEIGH_STEP_SAFETY
 
     def check(self) -> None:
         """Raise FarFieldError for a numerical option out of range (the groups are checked
@@ -66,6 +78,9 @@ class FarFieldOptions:
                     and math.isfinite(val) and val >= 0.0):
                 raise FarFieldError(f"option '{name}' must be a finite number >= 0, "
                                     f"got {val!r}")
+        val = self.rayleigh_step_safety
+        if not (isinstance(val, (int, float)) and not isinstance(val, bool) and 0 < val <= 1):
+            raise FarFieldError(f"option 'rayleigh_step_safety' must be in (0, 1], got {val!r}")
 
 
 @dataclass(frozen=True)
@@ -107,6 +122,31 @@ class FarFieldEnergies:
     def mechanical(self) -> float:
         """kinetic + strain [J]."""
         return self.kinetic + self.strain
+
+
+@dataclass(frozen=True)
+class OmegaMaxEstimate:
+    """The highest angular frequency of the lumped system M^-1 K on the free dofs
+    (``FarField.omega_max_estimate``), same on all ranks.
+
+    Attributes:
+        omega_max: the upper bound used [rad/s]: sqrt(min(gershgorin^2, margin ritz^2)) when
+            the Lanczos iteration converged, else gershgorin.
+        ritz: the largest Ritz value's root [rad/s], a lower bound of omega_max.
+        gershgorin: the Gershgorin bound sqrt(max_i sum_j |K_ij| / m_i) [rad/s], >= omega_max.
+        margin: the factor on ritz^2 [-].
+        iterations: Lanczos iterations (K mat-vecs) done.
+        converged: the Ritz residual fell below the tolerance (or the Krylov space closed).
+        seconds: wall time of the estimate on this rank [s].
+    """
+
+    omega_max: float
+    ritz: float
+    gershgorin: float
+    margin: float
+    iterations: int
+    converged: bool
+    seconds: float
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,8 @@ import meshes
 from core.damping import rayleigh_coefficients, rayleigh_ratio
 from core.errors import FarFieldError
 from fem import ElasticMaterial, FarField, FarFieldOptions, gather_by_global_id, kernels
+from fem.far_field import OMEGA_MAX_MARGIN
+from fem.options import DEFAULT_RAYLEIGH_STEP_SAFETY
 
 MAT = ElasticMaterial.from_young(2000.0, 5.0e7, 0.3)
 ROLLERS = (("sides", 1), ("left_end", 0))  # the strip as a bar held at x = 0
@@ -62,6 +64,21 @@ def bar_modes(bar):
 def rec3():
     return meshes.build_crater_mesh(dim=3, radius=3.0, height=3.0, near_field_radius=1.0,
                                     near_field_depth=1.0, interface_size=0.3, outer_size=0.8)
+
+
+def _lumped_eigenvalues(ff):
+    """All eigenvalues of M^-1 K on the dofs the step moves with their mass (free
+    components with m > 0, dashpot nodes included), dense (scipy-free numpy eigvalsh)."""
+    moving = (ff._free.ravel() > 0) & (ff.ops.m_dof > 0)
+    s = 1.0 / np.sqrt(ff.ops.m_dof[moving])
+    K = _csr(ff).toarray()[np.ix_(moving, moving)]
+    return np.linalg.eigvalsh(K * s[:, None] * s[None, :])
+
+
+def _damped_limit(a1, omega):
+    """(2 / omega)(sqrt(1 + zeta^2) - zeta), zeta = a1 omega / 2 (Hughes 1987, sec. 9.1)."""
+    z = 0.5 * a1 * omega
+    return 2.0 / (omega * (math.sqrt(1.0 + z * z) + z))
 
 
 def _bar_field(bar, a0=0.0, a1=0.0):
@@ -123,7 +140,7 @@ def test_free_vibration_decays_at_the_rayleigh_ratio(case, bar, bar_modes):
     (core.damping.rayleigh_ratio), 8 periods; zeta = 0.05 (0.04 for "both", the band
     f/2 .. 2f). So does the fundamental (the quarter wave pi c_p / (2 L) of the held bar, to
     0.1%) at the damped critical_time_step (Omega <= 0.035): zeta within 0.1% (measured
-    -0.005%, +0.014%, +0.012%).
+    -0.005%, +0.060%, +0.030%).
 
     It stays a single mode (Prony residual ~1e-15: C_R keeps the modes uncoupled, so K v is
     formed right) and its zeta equals the root of the scheme's characteristic equation to
@@ -234,13 +251,15 @@ def test_no_damping_is_todays_step_bitwise(bar, rec3, monkeypatch):
     """a0 = a1 = 0 (given or default) is today's step bit for bit: u, v and the energies of
     40 steps of the bar (rollers, initial state, a force each step, a change of dt) equal an
     oracle of the undamped scheme exactly, and no damping kernel runs (3-D crater with
-    dashpots); the critical step is the undamped one."""
+    dashpots); the critical step is the undamped one and no omega_max is estimated (nor
+    with a0 alone)."""
     def forbidden(*args):
         raise AssertionError("a damping kernel ran with a0 = a1 = 0")
 
     for name in ("compute_stiffness_rate", "advance_free_dofs_damped",
                  "advance_dashpot_nodes_damped"):
         monkeypatch.setattr(kernels, name, forbidden)
+    monkeypatch.setattr(FarField, "_estimate_omega_max", forbidden)
     ff = FarField(bar, MAT, FarFieldOptions(rollers=ROLLERS, absorbing=(), rayleigh_mass=0.0,
                                             rayleigh_stiffness=0.0))
     assert ff.critical_time_step() == FarField(bar, MAT, FarFieldOptions(
@@ -263,6 +282,8 @@ def test_no_damping_is_todays_step_bitwise(bar, rec3, monkeypatch):
         e = ff.step(step_dt)
         assert np.array_equal(ff.u.x.array[:nd], u) and np.array_equal(ff.v.x.array[:nd], v)
         assert (e.kinetic, e.strain, e.external_work, e.damped) == (ke, se, work, 0.0)
+    mass_only = _bar_field(bar, a0=50.0)
+    assert mass_only.critical_time_step() == ff.critical_time_step()
     crater = FarField(rec3, MAT, FarFieldOptions(rayleigh_mass=0.0))
     itf = crater.interface
     for _ in range(5):
@@ -271,16 +292,15 @@ def test_no_damping_is_todays_step_bitwise(bar, rec3, monkeypatch):
     assert e.absorbed > 0.0 and e.damped == 0.0
 
 
-def test_damped_critical_time_step(bar, bar_modes):
+def test_damped_step_limit(bar, bar_modes):
     """Hughes 1987, sec. 9.1: with the lagged stiffness term the mode omega is stable for
     omega dt <= 2 (sqrt(1 + zeta_K^2) - zeta_K), zeta_K = a1 omega / 2; the centred mass part
     does not lower it. For the bar's highest mode (omega_max from the eigen-solve) at
     zeta_K = 0.5 the limit is 0.618 x 2 / omega_max: 400 steps from that mode's shape decay
     at 0.95 x the limit and blow up (x 1e6 and more; measured 1e113) at 1.2 x, where the same
-    step without damping is stable. critical_time_step() applies the formula at
-    omega = 2 / dt_0 >= omega_max, so it lies below the limit (measured 0.25 x) and below
-    the undamped step; a0 alone leaves it unchanged and 0.95 x 2 / omega_max stays stable
-    with zeta_M(omega_max) = 0.5."""
+    step without damping is stable. There the damped limit, at the estimated omega_max, is
+    above dt_0, so critical_time_step() is the undamped step; a0 alone leaves it unchanged
+    and 0.95 x 2 / omega_max stays stable with zeta_M(omega_max) = 0.5."""
     omega_all, phi = bar_modes
     wmax = omega_all[-1]
     top = 1e-6 * phi[:, -1]
@@ -296,17 +316,120 @@ def test_damped_critical_time_step(bar, bar_modes):
     undamped = _bar_field(bar)
     damped = _bar_field(bar, a0, a1)
     dt0 = undamped.critical_time_step()
-    z = a1 / dt0
-    assert damped.critical_time_step() == pytest.approx(
-        dt0 * (math.sqrt(1.0 + z * z) - z), rel=1e-12)
-    assert damped.critical_time_step() < dt0
-    assert damped.critical_time_step() < limit
+    assert DEFAULT_RAYLEIGH_STEP_SAFETY * _damped_limit(a1, wmax) > dt0
+    assert damped.critical_time_step() == dt0
     assert growth(damped, 0.95 * limit) < 1.0
     assert growth(_bar_field(bar, a0, a1), 1.2 * limit) > 1e6
     assert growth(_bar_field(bar), 1.2 * limit) < 2.0
     mass_only = _bar_field(bar, a0=2.0 * 0.5 * wmax)
     assert mass_only.critical_time_step() == dt0
     assert growth(mass_only, 0.95 * 2.0 / wmax) < 1.0
+
+
+@pytest.mark.parametrize("case", ["bar", "crater", "band"])
+def test_omega_max_estimate_bounds_the_lumped_spectrum(case, bar, rec3):
+    """FarField.omega_max_estimate against a dense eigen-solve of the lumped system on the
+    dofs the step moves (free components with mass, dashpot nodes included): the top Ritz
+    value is lambda_max to 1e-10 (measured 2e-15; Lanczos in 23-55 mat-vecs), the
+    bound lies in [omega_max, sqrt(1.05) omega_max], never below, the Gershgorin bound above
+    omega_max. Cases: the structured bar (rollers, a clustered top spectrum,
+    lambda_2 / lambda_1 = 0.987); the 3-D crater with dashpots; the crater with a band of
+    nodes that have stiffness but no mass (mass weight 0 within r < 1.4 m), which the step
+    holds and the estimate leaves out, then after add_lumped_mass puts a small mass on them
+    (0.05 x the mean nodal mass: omega_max x 1.34): the estimate is made again, for the new
+    M, at the next critical_time_step. critical_time_step() is min(dt_0, 0.9 x the damped
+    limit at the bound)."""
+    a0, a1 = rayleigh_coefficients(ZETA, 5.0, 80.0)
+    if case == "bar":
+        ff = _bar_field(bar, a0, a1)
+    else:
+        band = ((lambda x: np.where(np.hypot(x[:, 0], x[:, 1]) < 1.4, 0.0, 1.0))
+                if case == "band" else None)
+        ff = FarField(rec3, MAT, FarFieldOptions(
+            rayleigh_mass=a0, rayleigh_stiffness=a1, cell_weight=band,
+            stiffness_weight=(lambda x: np.ones(x.shape[0])) if band else None))
+        assert ff._dashpots.nodes.size > 0
+    if case == "band":
+        m = ff.masses(np.arange(ff.num_local_nodes))
+        massless = np.flatnonzero(m == 0.0)
+        assert massless.size > 0
+        ff.critical_time_step()
+        before = ff.omega_max_estimate()
+        lam_before = _lumped_eigenvalues(ff)[-1]
+        assert lam_before <= before.omega_max ** 2 <= OMEGA_MAX_MARGIN * lam_before * (1 + 1e-9)
+        ff.add_lumped_mass(massless, np.full(massless.size, 0.05 * m[m > 0].mean()))
+        assert ff._omega is None
+    dt = ff.critical_time_step()
+    est = ff.omega_max_estimate()
+    lam = _lumped_eigenvalues(ff)
+    assert est.converged and 10 < est.iterations < 100
+    assert est.ritz ** 2 == pytest.approx(lam[-1], rel=1e-10)
+    assert lam[-1] <= est.omega_max ** 2 <= OMEGA_MAX_MARGIN * lam[-1] * (1.0 + 1e-9)
+    assert est.gershgorin ** 2 >= lam[-1] and est.omega_max <= est.gershgorin
+    dt0 = ff.critical_time_step(ff.options.cfl_safety)
+    assert dt == min(dt0, DEFAULT_RAYLEIGH_STEP_SAFETY * _damped_limit(a1, est.omega_max))
+    if case == "band":
+        assert est.omega_max > 1.2 * before.omega_max
+
+
+def _energy_run(ff, dt, steps, u0):
+    """From u = u0 (v = 0), ``steps`` steps of dt without force: (the largest
+    G / G(first step), G = E - (dt a1 / 4) v K v, E = kinetic + strain, which never grows
+    where the step is stable (docs/far_field.md, "Material damping"); the largest kinetic
+    energy / the strain energy at the start)."""
+    ff.set_state(displacement=lambda x: u0.reshape(-1, ff.dim))
+    e0 = ff.energies.strain
+    K, a1 = _csr(ff), ff.options.rayleigh_stiffness
+    nd = ff.ops.n_owned_dofs
+    first, worst, kinetic = None, 0.0, 0.0
+    for _ in range(steps):
+        e = ff.step(dt)
+        v = ff.v.x.array[:nd]
+        g = e.mechanical - 0.25 * dt * a1 * np.dot(v, K @ v)
+        first = g if first is None else first
+        worst = max(worst, g / first)
+        kinetic = max(kinetic, e.kinetic / e0)
+    return worst, kinetic
+
+
+@pytest.mark.parametrize("case", ["bar", "crater"])
+def test_strong_stiffness_damping_runs_at_the_estimated_limit(case, bar, rec3):
+    """Strong stiffness damping, zeta_K(omega_max) = 2 (a1 = 4 / omega_max, omega_max from the
+    dense eigen-solve): the limit (2 / omega_max)(sqrt(5) - 2) = 0.236 x 2 / omega_max is
+    below dt_0, so critical_time_step() is 0.9 x the limit at the estimated omega_max:
+    0.85-0.9 x the true limit (measured 0.859 both: the margin 1.05 on omega^2 costs 4.5%
+    here), where the formula at omega = 2 / dt_0 gave 0.19 x (bar) and 0.12 x (crater).
+    From a pseudo-random displacement (every mode), 400 steps at it keep
+    E - (dt a1/4) v K v from growing and the kinetic energy below the initial strain energy
+    (the bar on rollers; the 3-D crater with dashpots and rollers); at 1.3 x the true limit
+    the kinetic energy grows past 1e6 x (measured 1e176)."""
+    if case == "bar":
+        ff0 = _bar_field(bar)
+    else:
+        ff0 = FarField(rec3, MAT)
+    wmax = math.sqrt(_lumped_eigenvalues(ff0)[-1])
+    a1 = 4.0 / wmax
+    limit = _damped_limit(a1, wmax)
+    assert limit == pytest.approx((2.0 / wmax) * (math.sqrt(5.0) - 2.0), rel=1e-12)
+
+    def field():
+        if case == "bar":
+            return _bar_field(bar, 0.0, a1)
+        return FarField(rec3, MAT, FarFieldOptions(rayleigh_stiffness=a1))
+
+    ff = field()
+    dt = ff.critical_time_step()
+    dt0 = ff0.critical_time_step()
+    z_old = a1 / dt0
+    old = dt0 * (math.sqrt(1.0 + z_old * z_old) - z_old)
+    assert dt < dt0
+    assert 0.85 * limit < dt < DEFAULT_RAYLEIGH_STEP_SAFETY * limit
+    assert dt > 2.5 * old
+    u0 = 1e-4 * np.random.default_rng(3).uniform(-1.0, 1.0, ff.ops.n_owned_dofs)
+    growth, kinetic = _energy_run(ff, dt, 400, u0)
+    assert growth <= 1.0 + 1e-12 and kinetic < 1.0
+    growth, kinetic = _energy_run(field(), 1.3 * limit, 400, u0)
+    assert kinetic > 1e6
 
 
 def test_preloaded_state_stays_at_rest_with_damping():
@@ -334,6 +457,12 @@ def test_options_refuse_bad_coefficients(name, bad):
         FarFieldOptions(**{name: bad}).check()
 
 
+@pytest.mark.parametrize("bad", [0.0, -0.5, 1.5, float("nan"), True, "0.9", None])
+def test_options_refuse_bad_step_safety(bad):
+    with pytest.raises(FarFieldError, match="rayleigh_step_safety"):
+        FarFieldOptions(rayleigh_step_safety=bad).check()
+
+
 def _history(out, steps=60):
     """Damped 3-D crater run (preload, dashpots, rollers, interface force pulse); rank 0
     saves the interface u, v by global id and the energies."""
@@ -358,14 +487,17 @@ def _history(out, steps=60):
         energies.append([e.kinetic, e.strain, e.absorbed, e.external_work, e.damped])
     ids, uv = gather_by_global_id(comm, itf.global_ids, np.stack(hist, axis=1))
     if comm.rank == 0:
-        np.savez(out, ids=ids, uv=uv, energies=np.array(energies), ranks=comm.size)
+        est = ff.omega_max_estimate()
+        np.savez(out, ids=ids, uv=uv, energies=np.array(energies), ranks=comm.size,
+                 omega=[est.omega_max, est.ritz, est.gershgorin, est.iterations])
 
 
 @pytest.mark.mpi
 def test_serial_equals_two_ranks(tmp_path, mpi_env):
     """Partition independence of the damped step (same K, M, C, C_R, only the summation
     order differs): 60 steps serial and under mpirun -n 2 give the same interface u, v and
-    energies (damped included) to 1e-10 relative."""
+    energies (damped included) to 1e-10 relative, and the same omega_max estimate (the
+    collective Lanczos from a start vector of the global ids) to 1e-12."""
     if shutil.which("mpirun") is None:
         pytest.skip("mpirun not found")
     root = Path(__file__).resolve().parents[3]
@@ -383,6 +515,8 @@ def test_serial_equals_two_ranks(tmp_path, mpi_env):
     assert int(a["ranks"]) == 1 and int(b["ranks"]) == 2
     assert np.array_equal(a["ids"], b["ids"])
     assert a["energies"][-1, 4] > 0.0
+    assert a["omega"][3] == b["omega"][3]
+    assert np.abs(a["omega"] - b["omega"]).max() <= 1e-12 * a["omega"][2]
     for key in ("uv", "energies"):
         scale = np.abs(a[key]).max()
         assert np.abs(a[key] - b[key]).max() <= 1e-10 * scale, key
