@@ -105,12 +105,17 @@ def build_simulation(scene):
     sim.band_report = model.band_report
     if scene.impactor is not None:
         from .crater import CraterDiagnostics
+        from .guards import PounderWatch
+        pounder = model.pounder[0]
         sim.crater = CraterDiagnostics(model.particles, scene.sph.spacing,
-                                       ground_level(model.particles, scene.sph.spacing))
+                                       ground_level(model.particles, scene.sph.spacing), pounder)
         sim.recorders.append(sim.crater)
+        sim.watchers.append(PounderWatch(pounder, model.particles, scene.sph.spacing,
+                                         is_coupled(scene)))
     sim.near_field = _near_field_watch(model)
     if sim.near_field is not None:
         sim.recorders.append(sim.near_field)
+        sim.watchers.append(sim.near_field)
     return sim
 
 

@@ -4,9 +4,11 @@
     crater check SCENE.toml [--set ...]
     crater study SCENE.toml --vary key.path=v1,v2,... [--vary ...] [--set ...] [-o DIR]
 
-Exit codes: 0 done; 2 the scene is invalid (one line, nothing written); 3 the run became
-numerically unstable (the message names step, time, particle and quantity; the outputs up
-to the last good state are written).
+Exit codes: 0 done; 2 the scene is invalid (one line, nothing written; a fixed
+run.time_step above the stable step is invalid too); 3 the run became numerically unstable
+or left what the model can answer (the message names step, time, where and what: a
+particle, node, receiver, the pounder or the energy balance, coupling/guards.py; the
+outputs up to the last good state are written).
 """
 import argparse
 import os
@@ -42,10 +44,14 @@ def _parser():
 
 
 def build(scene_path, overrides):
-    """Scene file -> ready Simulation (raises an InputError on bad input; writes nothing)."""
+    """Scene file -> ready Simulation (raises an InputError on bad input, a fixed
+    run.time_step above the initial state's stable step among them; writes nothing)."""
     from .build import build_simulation
+    from .guards import check_fixed_time_step
     from .scene import load_scene
-    return build_simulation(load_scene(scene_path, overrides))
+    sim = build_simulation(load_scene(scene_path, overrides))
+    check_fixed_time_step(sim)
+    return sim
 
 
 def _format_warning(message, category, filename, lineno, line=None):
@@ -134,9 +140,11 @@ def run(sim, args):
     except RunUnstable as err:
         if progress:
             progress.close()
-        writer.finish(sim, time.perf_counter() - t0, status="unstable", message=str(err))
+        summary = writer.finish(sim, time.perf_counter() - t0, status="unstable", message=str(err))
         if root:
             print(f"crater: run unstable: {err}; last good state in {outdir}", file=sys.stderr)
+            for name, why in summary["skipped_outputs"].items():
+                print(f"crater: not written: {name}: {why}", file=sys.stderr)
         return EXIT_UNSTABLE
     if progress:
         progress.close()

@@ -2,6 +2,10 @@
 
 One step: neighbours -> state -> timestep -> rates -> to_fe -> fe_step -> to_sph ->
 integrate (core/stages.py). The step size is the smallest limit the timestep stages report.
+The guards that stop a run whose answer would be wrong (RunUnstable, exit 3) are in
+coupling/guards.py: each step the particles, the far field, the pounder, the receivers and
+the watchers (`check(ctx)`), a fixed step against the stable one; each output row its
+numbers and the energy balance against run.energy_limit.
 """
 import math
 import time as wallclock
@@ -13,6 +17,8 @@ from core.stages import StepContext
 
 from .diagnostics import Budget, check_finite, particles_outside, preload_strain_energy
 from .far_field import FarFieldStep
+from .guards import (check_energy, check_far_field, check_fixed_step_now, check_row, energy_floor,
+                     start_shift)
 
 
 class Simulation:
@@ -72,6 +78,9 @@ class Simulation:
         self.recorders = [st for st in plan.stages if hasattr(st, "record")]
         # wall time of each stage over the run [s], stages of one kind summed
         self.stage_seconds = {st.name: 0.0 for st in plan.stages}
+        # what is checked after every step (check(ctx) raises RunUnstable): the pounder,
+        # the near field (coupling/guards.py, coupling/near_field_watch.py)
+        self.watchers = []
 
     def _run_stages(self, stages):
         ctx, seconds, clock = self.ctx, self.stage_seconds, wallclock.perf_counter
@@ -81,7 +90,10 @@ class Simulation:
             seconds[st.name] += clock() - t0
 
     # ------------------------------------------------------------------ one step
-    def step(self):
+    def step(self, check_time_step=False):
+        """One step. check_time_step: a fixed run.time_step is first compared with the
+        stable step of the current state (guards.check_fixed_step_now; Simulation.run asks
+        for it, a test probing the integrator past its limit does not)."""
         ctx = self.ctx
         self._run_stages(self.pre)
         dt = min(ctx.dt_limits.values())
@@ -92,6 +104,8 @@ class Simulation:
         remaining = self.scene.run.end_time - ctx.time
         if dt > remaining:
             dt = max(remaining, 1e-12 * dt)
+        if check_time_step and self.scene.run.time_step is not None:
+            check_fixed_step_now(self, dt)
         ctx.dt = dt
         ctx.dt_kick = 0.5 * (ctx.dt_prev + dt)
         self._run_stages(self.post)
@@ -101,10 +115,9 @@ class Simulation:
         if self.particles is not None:
             check_finite(self.particles, ctx.step, ctx.time, dt, self.dt0)
         if self.far_field is not None:
-            e = self.far_field.energies
-            if not (np.isfinite(e.kinetic) and np.isfinite(e.strain)):
-                raise RunUnstable(f"step {ctx.step}, t = {ctx.time:.6g} s: far-field energy "
-                                  f"not finite (kinetic {e.kinetic}, strain {e.strain})")
+            check_far_field(self.far_field, ctx.step, ctx.time)
+        for watcher in self.watchers:
+            watcher.check(ctx)
 
     # ------------------------------------------------------------------ records
     def record(self):
@@ -145,22 +158,33 @@ class Simulation:
                 row[f"{name}_v{axis}"] = float(v[i, a])
         for rec in self.recorders:
             rec.record(ctx, row)
+        # a NaN anywhere stops the run before the budget's max() can drop it
+        check_row(row, ctx.step, ctx.time)
         # momentum's floor: gravity's impulse on the particles over one step
         gravity_step = self.total_mass * float(np.linalg.norm(ctx.gravity)) * (self.dt0 or 0.0)
         self.budget.record(row, max(float(np.sum(m * np.linalg.norm(v, axis=1))), gravity_step))
+        check_row({k: row[k] for k in ("total_energy", "energy_balance")}, ctx.step, ctx.time)
         self.history.append(row)
         return row
 
     def update_ppv(self):
-        """Peak particle velocity at each receiver, every step."""
+        """Peak particle velocity at each receiver, every step (a non-finite velocity stops
+        the run: max() would keep the old peak)."""
+        speeds = {}
         if self.receivers:
             v = self.particles.v
             for name, i in self.receivers.items():
-                self.ppv[name] = max(self.ppv[name], float(np.linalg.norm(v[i])))
+                speeds[name] = float(np.linalg.norm(v[i]))
         if self.fe_step is not None and self.fe_step.receivers:
             vel = self.fe_step.receiver_values().velocity
             for name, k in self.fe_step.receivers.items():
-                self.ppv[name] = max(self.ppv[name], float(np.linalg.norm(vel[k])))
+                speeds[name] = float(np.linalg.norm(vel[k]))
+        for name, speed in speeds.items():
+            if not np.isfinite(speed):
+                ctx = self.ctx
+                raise RunUnstable(f"step {ctx.step}, t = {ctx.time:.6g} s: receiver {name} "
+                                  f"({self.receiver_source[name]}) has a non-finite velocity")
+            self.ppv[name] = max(self.ppv[name], speed)
 
     def thrown(self):
         """(count, farthest distance [m]) of the particles thrown far from the domain
@@ -181,7 +205,7 @@ class Simulation:
         while self.ctx.time < run.end_time * (1 - 1e-12):
             if max_steps is not None and self.ctx.step >= max_steps:
                 break
-            self.step()   # raises RunUnstable; the outputs so far are the last good state
+            self.step(check_time_step=True)   # raises RunUnstable: outputs so far are good
             self.update_ppv()
             if self.ctx.time >= next_out * (1 - 1e-9):
                 self._output(writer)
@@ -194,5 +218,13 @@ class Simulation:
 
     def _output(self, writer, force=False):
         row = self.record()
+        try:
+            check_energy(row, self.budget, self.scene.run.energy_limit, energy_floor(self),
+                         start_shift(self))
+        except RunUnstable:
+            # the row is finite: history.csv shows the breach (no field output of it)
+            if writer is not None and hasattr(writer, "write_row"):
+                writer.write_row(row)
+            raise
         if writer is not None:
             writer.write_output(self, row)

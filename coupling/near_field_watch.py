@@ -10,7 +10,11 @@ a kernel support rounded up to whole spacings) of the near field's edge.
 - Above EDGE_SHARE_LIMIT the summary (`near_field_warning`) and the console warn that the
   near field is too small for the scene.
 - A free particle that moves more than a spacing beyond the near field's edge has left the
-  free region behind: the run stops with exit code 3 (RunUnstable) naming it.
+  free region behind: the run stops with exit code 3 (RunUnstable) naming it. This is
+  checked after every step (the loop calls `check`), not only at outputs: at 300 m/s a
+  particle had gone 2.49 m past the edge, through the band's alpha = 0 zone (3 spacings)
+  into the band, by the output that saw it. A spacing is less than that zone, so no free
+  particle reaches the band unseen.
 """
 import numpy as np
 
@@ -53,6 +57,11 @@ class NearFieldWatch:
         total = float(gain.sum())
         self.share = float(gain[self.edge].sum()) / total if total > self.floor else 0.0
         row["near_field_edge_share"] = self.share
+
+    def check(self, ctx):
+        """After every step (Simulation.watchers): the free particles still in the free
+        region."""
+        self._check_left_behind(ctx.particles, ctx)
 
     def _check_left_behind(self, ps, ctx):
         d = self.distance(ps.x[self.free])

@@ -56,6 +56,11 @@ class OutputWriter:
         if self.root and sim.particles is not None:
             self._write_particles(sim, len(self.pvd), row["time"])
 
+    def write_row(self, row):
+        """A history row without field output (the row at which a guard stopped the run:
+        finite, but not a good state, coupling/loop.py)."""
+        self.rows.append(row)
+
     def _write_particles(self, sim, k, time):
         import meshio
         ps = sim.particles
@@ -83,6 +88,13 @@ class OutputWriter:
         ET.ElementTree(root).write(os.path.join(self.outdir, "particles.pvd"))
 
     def finish(self, sim, wall_time, status="done", message=""):
+        """history.csv, summary.json, crater_profile.csv and the plots. An unstable run
+        (status "unstable") writes them all from what is good: the rows written so far
+        (every one finite, coupling/guards.py), the crater profile of the last output whose
+        surface was finite, and each plot it can draw; a plot it cannot is skipped, with
+        the reason in summary.json's `skipped_outputs` (and on the console, cli.py)."""
+        unstable = status != "done"
+        skipped = {}
         if self.xdmf is not None:
             self.xdmf.close()
             self.xdmf = None
@@ -118,22 +130,68 @@ class OutputWriter:
         if sim.near_field is not None:
             summary["near_field_edge_share"] = sim.near_field.share
             summary["near_field_warning"] = sim.near_field.warning()
+        if sim.crater is not None:
+            summary["crater_profile_time"] = sim.crater.last_good_time
+        summary["skipped_outputs"] = skipped
+        self._write_summary(summary)
+
+        def draw(name, fn, *args):
+            """Write one output; in an unstable run a failure skips it, with the reason."""
+            if not unstable:
+                fn(*args)
+                return
+            try:
+                fn(*args)
+            except Exception as err:   # noqa: BLE001 - an unstable run keeps what it can
+                skipped[name] = f"{type(err).__name__}: {err}"
+
+        if rows:
+            draw("energy.png", plot_energy, rows, os.path.join(self.outdir, "energy.png"))
+        if sim.crater is not None:
+            draw("crater_profile.csv", write_crater_profile, sim.crater,
+                 os.path.join(self.outdir, "crater_profile.csv"))
+            if rows:
+                draw("pounder.png", plot_pounder, rows, os.path.join(self.outdir, "pounder.png"))
+        if sim.particles is not None:
+            why = _state_not_finite(sim, section)
+            if why is None:
+                draw("von_mises_section.png", plot_von_mises_section, sim,
+                     os.path.join(self.outdir, "von_mises_section.png"), section)
+            else:
+                skipped["von_mises_section.png"] = (f"{why} at the stop (t = {ctx.time:.6g} s); "
+                                                    "the last good fields are in the field output")
+        if skipped:
+            self._write_summary(summary)
+        return summary
+
+    def _write_summary(self, summary):
         with open(os.path.join(self.outdir, "summary.json"), "w") as f:
             json.dump(summary, f, indent=2, default=_plain)
-        if rows:
-            plot_energy(rows, os.path.join(self.outdir, "energy.png"))
-        if sim.crater is not None:
-            with open(os.path.join(self.outdir, "crater_profile.csv"), "w", newline="") as f:
-                w = csv.writer(f)
-                w.writerow(["r", "z_surface", "depth"])
-                for r, z, d in sim.crater.profile(sim.particles):
-                    w.writerow([f"{r:.6g}", f"{z:.6g}", f"{d:.6g}"])
-            if rows:
-                plot_pounder(rows, os.path.join(self.outdir, "pounder.png"))
-        if sim.particles is not None:
-            plot_von_mises_section(sim, os.path.join(self.outdir, "von_mises_section.png"),
-                                   section)
-        return summary
+
+
+def write_crater_profile(crater, path):
+    """crater_profile.csv: r, z_surface, depth (CraterDiagnostics.profile)."""
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["r", "z_surface", "depth"])
+        for r, z, d in crater.profile():
+            w.writerow([f"{r:.6g}", f"{z:.6g}", f"{d:.6g}"])
+
+
+def _state_not_finite(sim, section):
+    """Why the section through the state cannot be drawn (particles' positions or stress,
+    the far field's section, the pounder not finite), or None."""
+    ps = sim.particles
+    n = ps.n_real
+    if not (np.isfinite(ps.x[:n]).all() and np.isfinite(ps.s[:n]).all()):
+        return "the particles' positions or stresses are not finite"
+    if section is not None and not (np.isfinite(section[0]).all() and np.isfinite(section[1]).all()):
+        return "the far field's displacements or stresses are not finite"
+    from .impactor import PounderMotion
+    motion = sim.plan.first(PounderMotion)
+    if motion is not None and not np.isfinite(motion.pounder.z_bottom):
+        return "the pounder's position is not finite"
+    return None
 
 
 def peak_memory_mib():

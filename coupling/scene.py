@@ -63,6 +63,12 @@ def cfl_factor(v):
                                             "pounder scenes' energy budget breaks 2%)")
 
 
+#: The default of run.energy_limit: a run whose |E(t) - E(0) - W_ext(t)| exceeds this share
+#: of its energy scale stops with exit 3. The shipped and hard cases close to 9.3e-3 at
+#: most (docs/stability.md); 5% is the issue's "sane default", past the 2% they promise.
+ENERGY_LIMIT = 0.05
+
+
 def damping_ratio(v):
     return None if 0 <= v < 1 else "must be in [0, 1)"
 
@@ -132,8 +138,12 @@ SCHEMA = {
         "cfl": Key(float, 0.3, "none", cfl_factor),
         "gravity": Key(VEC, None, "acceleration"),
         "max_steps": Key(int, None, "none", positive),
-        "time_step": Key(float, None, "time", positive),   # fixed dt instead of the CFL one
+        # fixed dt instead of the CFL one; refused above the stable step (coupling/guards.py)
+        "time_step": Key(float, None, "time", positive),
         "field_output": Key(bool, True),
+        # the largest |energy_balance| / energy scale a run may reach before it stops with
+        # exit 3 (coupling/guards.py, docs/stability.md)
+        "energy_limit": Key(float, ENERGY_LIMIT, "none", positive),
     },
     "sph": {
         "spacing": Key(float, REQUIRED, "length", positive),

@@ -215,9 +215,12 @@ def assert_crater(run, least=0.0):
     assert run.summary["crater_depth"] > least
 
 
-#: what a run stopped for instability must say (DESIGN.md: step, time, particle or node,
-#: quantity): "crater: run unstable: step 12, t = 0.0104 s: particle 5 has non-finite v ..."
-UNSTABLE_MESSAGE = r"run unstable: step \d+, t = \S+ s: .*(particle|node) \d+.*"
+#: what a run stopped for instability must say (DESIGN.md: step, time, where and what):
+#: "crater: run unstable: step 12, t = 0.0104 s: particle 5 has non-finite v ...", or a
+#: node, a receiver, the pounder, the energy balance or the fixed run.time_step
+#: (coupling/guards.py)
+UNSTABLE_MESSAGE = (r"run unstable: step \d+, t = \S+ s: .*((particle|node) \d+|receiver \S+|"
+                    r"pounder|energy balance|run\.time_step).*")
 
 
 def assert_stable_or_stopped(run, **checks):

@@ -100,15 +100,31 @@ def test_invalid_scene_exits_2_with_one_line_and_writes_nothing(scene_file, tmp_
     assert not out.exists()
 
 
-def test_unstable_run_exits_3_naming_step_and_keeps_last_good_state(scene_file, tmp_path):
-    out = tmp_path / "boom"
-    # a fixed time step 5x the CFL limit (c = 83 m/s, h = 0.024 m) blows the leap-frog up
+def test_a_fixed_step_above_the_stable_step_is_refused(scene_file, tmp_path):
+    """A fixed time step 7 times eq. (19)'s at C_CFL 0.7 (c = 82 m/s, h = 0.024 m: 2.05e-4
+    s) blew the leap-frog up (exit 3 once it was NaN); it is refused before anything runs
+    (exit 2, one line naming the key and the limit, nothing written; coupling/guards.py)."""
+    out = tmp_path / "never"
     r = crater("run", str(scene_file), "-o", str(out), "--quiet", "--set", "run.time_step=1.5e-3",
                "--set", "run.end_time=0.5", cwd=tmp_path)
+    assert r.returncode == 2, (r.returncode, r.stderr[-500:])
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert "run.time_step" in r.stderr and "stable step 0.0002048 s" in r.stderr, r.stderr
+    assert not out.exists()
+
+
+def test_unstable_run_exits_3_naming_step_and_keeps_last_good_state(scene_file, tmp_path):
+    """A guard that stops the run (here the energy guard, run.energy_limit set below the
+    leap-frog's own error of the box thrown onto its floor at 1 m/s) exits 3 naming the
+    step, and writes the summary (status unstable, the message) and the history up to the
+    stop."""
+    out = tmp_path / "boom"
+    r = crater("run", str(scene_file), "-o", str(out), "--quiet", "--set", "run.energy_limit=1e-9",
+               "--set", "bodies.0.velocity=[0.0, -1.0]", cwd=tmp_path)
     assert r.returncode == 3, (r.returncode, r.stderr[-500:])
-    assert "step" in r.stderr and "particle" in r.stderr
+    assert "step" in r.stderr and "energy balance" in r.stderr
     summary = json.load(open(out / "summary.json"))
-    assert summary["status"] == "unstable"
+    assert summary["status"] == "unstable" and "run.energy_limit" in summary["message"]
     assert os.path.exists(out / "history.csv")
 
 
