@@ -30,7 +30,7 @@ $(VENV)/.installed: pyproject.toml
 	@touch $@
 
 demo: install
-	$(VENV)/bin/crater run $(DEMO_SCENE) -o $(DEMO_OUT)
+	$(VENV)/bin/crater run $(DEMO_SCENE) -o $(DEMO_OUT) --overwrite
 
 lint: install
 	$(PY) -m flake8 core coupling sph fem meshes tests benchmarks

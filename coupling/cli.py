@@ -1,21 +1,84 @@
 """crater: run or check a scene.
 
-    crater run SCENE.toml [-o OUTDIR] [--set key.path=value ...] [--max-steps N]
+    crater run SCENE.toml [-o OUTDIR] [--overwrite] [--set key.path=value ...] [--max-steps N]
     crater check SCENE.toml [--set ...]
     crater study SCENE.toml --vary key.path=v1,v2,... [--vary ...] [--set ...] [-o DIR]
 
 Exit codes: 0 done; 2 the scene is invalid (one line, nothing written; a fixed
-run.time_step above the stable step is invalid too); 3 the run became numerically unstable
-or left what the model can answer (the message names step, time, where and what: a
-particle, node, receiver, the pounder or the energy balance, coupling/guards.py; the
-outputs up to the last good state are written).
+run.time_step above the stable step is invalid too) or the output folder cannot take the
+run (not empty without --overwrite, a file, not writable: checked before the build);
+3 the run became numerically unstable or left what the model can answer (the message
+names step, time, where and what: a particle, node, receiver, the pounder or the energy
+balance, coupling/guards.py; the outputs up to the last good state are written);
+130 / 143 the run was stopped by SIGINT / SIGTERM (at the end of the step it was taking:
+the far field's XDMF/HDF5 closed, history.csv and summary.json, status "interrupted",
+written up to there; one line on stderr).
 """
 import argparse
 import os
+import shutil
+import signal
 import sys
+import tempfile
 import time
 
 EXIT_OK, EXIT_INVALID, EXIT_UNSTABLE = 0, 2, 3
+
+#: what a run folder holds from its start (OutputWriter writes them first): --overwrite
+#: clears only a folder with one of them, never one of other files (`-o ~` by mistake)
+RUN_FILES = ("plan.txt", "scene.json", "summary.json", "history.csv")
+
+
+class Interrupted(Exception):
+    """SIGTERM/SIGINT before the run's loop started (the build, the first output)."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+
+class Signals:
+    """SIGTERM and SIGINT for `crater run`: until defer() a signal raises Interrupted
+    where the program is; after it the signal is kept (pending()) and the loop stops at
+    the end of its step (Simulation.run's stop). restore() puts the old handlers back."""
+
+    NUMBERS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.received = 0
+        self.deferred = False
+        self.old = {}
+        try:
+            for sig in self.NUMBERS:
+                self.old[sig] = signal.signal(sig, self._handler)
+        except ValueError:   # not the main thread (main() called from a test's thread)
+            self.old = {}
+
+    def _handler(self, signum, frame):
+        if self.deferred:
+            self.received = self.received or signum
+            return
+        raise Interrupted(signum)
+
+    def defer(self):
+        self.deferred = True
+
+    def pending(self):
+        return self.received
+
+    def restore(self):
+        for sig, handler in self.old.items():
+            signal.signal(sig, handler)
+        self.old = {}
+
+
+def exit_code(signum):
+    """128 + the signal's number, as a shell reports it: 130 for SIGINT, 143 for SIGTERM."""
+    return 128 + int(signum)
+
+
+def signal_name(signum):
+    return signal.Signals(signum).name
 
 
 def _parser():
@@ -23,7 +86,10 @@ def _parser():
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a scene")
     r.add_argument("scene")
-    r.add_argument("-o", "--outdir", default=None, help="output folder (default runs/SCENE)")
+    r.add_argument("-o", "--outdir", default=None, help="output folder (default runs/SCENE); "
+                   "it must be new or empty, unless --overwrite")
+    r.add_argument("--overwrite", action="store_true",
+                   help="clear an existing output folder of an earlier run first")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene key, e.g. --set sph.spacing=0.05")
     r.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
@@ -62,17 +128,47 @@ def main(argv=None):
     import warnings
     warnings.formatwarning = _format_warning
     args = _parser().parse_args(argv)
-    from core.errors import InputError
     if args.command == "study":
         return study(args)
+    signals = Signals()
+    try:
+        return _run_or_check(args, signals)
+    except Interrupted as err:
+        from mpi4py import MPI
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"crater: interrupted by {signal_name(err.signum)} before the run started",
+                  file=sys.stderr)
+        return exit_code(err.signum)
+    finally:
+        signals.restore()
+
+
+def _root_print(message):
+    from mpi4py import MPI
+    if MPI.COMM_WORLD.rank == 0:
+        print(message, file=sys.stderr)
+
+
+def _run_or_check(args, signals):
+    from core.errors import InputError
     t0 = time.perf_counter()
+    if args.command == "run":
+        args.outdir = args.outdir or os.path.join(
+            "runs", os.path.splitext(os.path.basename(args.scene))[0])
+        # before the build; rank 0's answer for every rank (a rank that looked after rank
+        # 0 began writing would see a folder not empty and leave it at a barrier)
+        from mpi4py import MPI
+        comm = MPI.COMM_WORLD
+        why = check_outdir(args.outdir, args.overwrite, args.scene) if comm.rank == 0 else None
+        why = comm.bcast(why, root=0) if comm.size > 1 else why
+        if why:
+            _root_print(f"crater: output folder: {why}")
+            return EXIT_INVALID
     try:
         sim = build(args.scene, args.set)
     except InputError as err:
-        from mpi4py import MPI
-        if MPI.COMM_WORLD.rank == 0:
-            where = f"{err.section}: " if err.section else ""
-            print(f"crater: invalid scene: {where}{err}", file=sys.stderr)
+        where = f"{err.section}: " if err.section else ""
+        _root_print(f"crater: invalid scene: {where}{err}")
         return EXIT_INVALID
     if args.command == "check":
         print(f"scene: {args.scene}" + (f" ({sim.scene.title})" if sim.scene.title else ""))
@@ -86,7 +182,57 @@ def main(argv=None):
         from .report import estimated_cost
         print(estimated_cost(sim))
         return EXIT_OK
-    return run(sim, args)
+    return run(sim, args, signals)
+
+
+def check_outdir(outdir, overwrite=False, scene=None):
+    """Why OUTDIR cannot take a run's outputs (one line), or None: a file; a folder that
+    is not empty without `overwrite` (two runs in one folder mix: old VTUs beside a new
+    .pvd), with it one that holds no run (RUN_FILES) or holds the scene; a place where
+    nothing can be written (tried: a probe folder made and removed, so that it holds for
+    root too). Writes nothing."""
+    if os.path.exists(outdir) and not os.path.isdir(outdir):
+        return f"{outdir} exists and is not a folder"
+    if os.path.isdir(outdir):
+        try:
+            names = os.listdir(outdir)
+        except OSError as err:
+            return f"cannot read {outdir}: {err.strerror}"
+        if names and not overwrite:
+            return (f"{outdir} is not empty (an earlier run?): choose another -o, or "
+                    "--overwrite to clear it first")
+        if names and not any(n in names for n in RUN_FILES):
+            return (f"{outdir} holds files that are not a crater run's (no "
+                    f"{', '.join(RUN_FILES)}); not cleared: choose another -o")
+        if names and scene is not None and _inside(os.path.abspath(scene), outdir):
+            return f"{outdir} holds the scene {scene}; not cleared: choose another -o"
+        where = outdir
+    else:
+        where = os.path.dirname(os.path.abspath(outdir))
+        while not os.path.exists(where):
+            where = os.path.dirname(where)
+        if not os.path.isdir(where):
+            return f"cannot create {outdir}: {where} is not a folder"
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".crater-probe-", dir=where))
+    except OSError as err:
+        return f"cannot write in {where}: {err.strerror or err}"
+    return None
+
+
+def _inside(path, folder):
+    folder = os.path.realpath(folder)
+    return os.path.commonpath([os.path.realpath(path), folder]) == folder
+
+
+def clear_outdir(outdir):
+    """Remove what OUTDIR holds (the folder itself stays)."""
+    for name in os.listdir(outdir):
+        path = os.path.join(outdir, name)
+        if os.path.isdir(path) and not os.path.islink(path):
+            shutil.rmtree(path)
+        else:
+            os.remove(path)
 
 
 def study(args):
@@ -125,18 +271,32 @@ def stage_shares(seconds, least=0.01):
     return ", ".join(parts)
 
 
-def run(sim, args):
+def run(sim, args, signals=None):
     from core.errors import RunUnstable
 
     from .outputs import OutputWriter
     from .progress import Progress
     outdir = args.outdir or os.path.join("runs", os.path.splitext(os.path.basename(args.scene))[0])
-    writer = OutputWriter(outdir, sim, field_output=sim.scene.run.field_output)
     root = sim.comm.rank == 0
+    if getattr(args, "overwrite", False) and os.path.isdir(outdir):
+        why = None
+        if root:
+            try:
+                clear_outdir(outdir)
+            except OSError as err:
+                why = f"cannot clear {outdir}: {err}"
+        why = sim.comm.bcast(why, root=0)   # every rank ends on an error
+        if why:
+            _root_print(f"crater: output folder: {why}")
+            return EXIT_INVALID
+    writer = OutputWriter(outdir, sim, field_output=sim.scene.run.field_output)
     progress = None if (args.quiet or not root) else Progress(sim.scene.run.end_time)
     t0 = time.perf_counter()
+    if signals is not None:
+        signals.defer()   # from here a signal ends the run at the end of its step
     try:
-        wall = sim.run(writer, progress=progress, max_steps=args.max_steps)
+        wall = sim.run(writer, progress=progress, max_steps=args.max_steps,
+                       stop=signals.pending if signals is not None else None)
     except RunUnstable as err:
         if progress:
             progress.close()
@@ -148,6 +308,15 @@ def run(sim, args):
         return EXIT_UNSTABLE
     if progress:
         progress.close()
+    if sim.interrupted:
+        name, ctx = signal_name(sim.interrupted), sim.ctx
+        where = f"step {ctx.step}, t = {ctx.time:.6g} s"
+        summary = writer.finish(sim, wall, status="interrupted", message=f"stopped by {name} at {where}",
+                                extra={"signal": name})
+        if root:
+            print(f"crater: interrupted by {name} at {where}; outputs up to there in {outdir}",
+                  file=sys.stderr)
+        return exit_code(sim.interrupted)
     summary = writer.finish(sim, wall)
     if root:
         mom = summary["momentum_error"]

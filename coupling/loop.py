@@ -81,6 +81,8 @@ class Simulation:
         # what is checked after every step (check(ctx) raises RunUnstable): the pounder,
         # the near field (coupling/guards.py, coupling/near_field_watch.py)
         self.watchers = []
+        # the signal that stopped the run (Simulation.run's stop), or None
+        self.interrupted = None
 
     def _run_stages(self, stages):
         ctx, seconds, clock = self.ctx, self.stage_seconds, wallclock.perf_counter
@@ -194,9 +196,13 @@ class Simulation:
         return particles_outside(self.particles.x[: self.particles.n_real], *self.domain)
 
     # ------------------------------------------------------------------ run
-    def run(self, writer=None, progress=None, max_steps=None):
-        """Run to end_time (or max_steps); writer gets each output; returns wall seconds."""
+    def run(self, writer=None, progress=None, max_steps=None, stop=None):
+        """Run to end_time (or max_steps); writer gets each output; returns wall seconds.
+        stop: a callable asked after each step, a true value (a signal number, cli.py)
+        ending the run there, with an output of that step; it is kept in
+        self.interrupted (under MPI the ranks agree on it, so that they stop together)."""
         run = self.scene.run
+        self.interrupted = None
         every = run.output_every or run.end_time / 50.0
         max_steps = max_steps or run.max_steps
         t_wall = wallclock.perf_counter()
@@ -212,9 +218,21 @@ class Simulation:
                 next_out = (math.floor(self.ctx.time / every + 1e-9) + 1) * every
             if progress is not None:
                 progress(self.ctx)
+            if stop is not None and self._stop_requested(stop):
+                break
         if not self.history or self.history[-1]["step"] != self.ctx.step:
             self._output(writer)
         return wallclock.perf_counter() - t_wall
+
+    def _stop_requested(self, stop):
+        """stop()'s answer, the largest over the ranks (one allreduce a step under MPI)."""
+        asked = int(stop() or 0)
+        if self.comm.size > 1:
+            from mpi4py import MPI
+            asked = self.comm.allreduce(asked, op=MPI.MAX)
+        if asked:
+            self.interrupted = asked
+        return bool(asked)
 
     def _output(self, writer, force=False):
         row = self.record()

@@ -3,10 +3,18 @@
 history.csv (one row per output time), summary.json, plan.txt, scene.json (the resolved
 scene, SI), particles/ (one VTU per output time and particles.pvd for ParaView) and PNG
 plots of the energy budget.
+
+What survives a stop: history.csv is appended row by row as the run goes (its header with
+the first row, each row flushed), and summary.json is written at the start with status
+"running" and rewritten at each output and at the end (a temporary file, then os.replace:
+a reader never sees half a file). A run killed with SIGKILL leaves the rows up to the kill
+and a summary "running"; one stopped by SIGTERM/SIGINT ends with status "interrupted"
+(coupling/cli.py). Under MPI only rank 0 writes them.
 """
 import csv
 import json
 import os
+import time as wallclock
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -35,6 +43,9 @@ class OutputWriter:
         self.rows = []
         self.pvd = []
         self.xdmf = None
+        self._history = None        # the open history.csv (rank 0, from the first row)
+        self._history_writer = None
+        self._t0 = wallclock.perf_counter()
         if self.root:
             os.makedirs(outdir, exist_ok=True)
             if field_output and sim.particles is not None:
@@ -43,23 +54,66 @@ class OutputWriter:
                 f.write("\n".join(sim.plan.describe()) + "\n")
             with open(os.path.join(outdir, "scene.json"), "w") as f:
                 json.dump(sim.scene.to_dict(), f, indent=2, default=_plain)
+            self._write_summary(self._progress_summary(sim))
         sim.comm.Barrier()
         if field_output and sim.far_field is not None:
             self.xdmf = sim.far_field.open_xdmf(os.path.join(outdir, "far_field.xdmf"))
 
     def write_output(self, sim, row):
-        self.rows.append(row)
-        if not self.field_output:
-            return
-        if self.xdmf is not None:
-            self.xdmf.write(row["time"])
-        if self.root and sim.particles is not None:
-            self._write_particles(sim, len(self.pvd), row["time"])
+        self._append_row(row)
+        if self.field_output:
+            if self.xdmf is not None:
+                self.xdmf.write(row["time"])
+            if self.root and sim.particles is not None:
+                self._write_particles(sim, len(self.pvd), row["time"])
+        if self.root:
+            self._write_summary(self._progress_summary(sim))
 
     def write_row(self, row):
         """A history row without field output (the row at which a guard stopped the run:
         finite, but not a good state, coupling/loop.py)."""
+        self._append_row(row)
+
+    def _append_row(self, row):
+        """Keep the row and append it to history.csv, flushed (rank 0). The columns are
+        fixed by the first row: HISTORY_COLUMNS, then the rest of its keys (receivers,
+        recorders) in their order."""
         self.rows.append(row)
+        if not self.root:
+            return
+        if self._history is None:
+            extra = [c for c in row if c not in HISTORY_COLUMNS]
+            self._history = open(os.path.join(self.outdir, "history.csv"), "w", newline="")
+            self._history_writer = csv.DictWriter(self._history, fieldnames=HISTORY_COLUMNS + extra,
+                                                  extrasaction="ignore")
+            self._history_writer.writeheader()
+        self._history_writer.writerow({k: (f"{v:.12g}" if isinstance(v, float) else v)
+                                       for k, v in row.items()})
+        self._history.flush()
+
+    def _close_history(self):
+        """Close history.csv; a run stopped before its first row leaves the header alone."""
+        if self._history is None and not self.rows:
+            with open(os.path.join(self.outdir, "history.csv"), "w", newline="") as f:
+                csv.writer(f).writerow(HISTORY_COLUMNS)
+        if self._history is not None:
+            self._history.close()
+            self._history = None
+
+    def _progress_summary(self, sim):
+        """The summary while the run goes (status "running"): how far it has come."""
+        ctx = sim.ctx
+        return {
+            "status": "running", "message": "",
+            "steps": ctx.step, "final_time": ctx.time,
+            "wall_time_s": wallclock.perf_counter() - self._t0,
+            "particles": int(sim.particles.n_real) if sim.particles is not None else 0,
+            "fem_nodes": int(sim.far_field.num_global_nodes) if sim.far_field is not None else 0,
+            "ranks": sim.comm.size, "stages": sim.plan.names(),
+            "stage_seconds": sim.stage_seconds,
+            "crater_depth": self.rows[-1]["crater_depth"] if self.rows else 0.0,
+            "ppv": sim.ppv,
+        }
 
     def _write_particles(self, sim, k, time):
         import meshio
@@ -87,27 +141,23 @@ class OutputWriter:
             ET.SubElement(coll, "DataSet", timestep=f"{t:.9g}", part="0", file=f)
         ET.ElementTree(root).write(os.path.join(self.outdir, "particles.pvd"))
 
-    def finish(self, sim, wall_time, status="done", message=""):
+    def finish(self, sim, wall_time, status="done", message="", extra=None):
         """history.csv, summary.json, crater_profile.csv and the plots. An unstable run
         (status "unstable") writes them all from what is good: the rows written so far
         (every one finite, coupling/guards.py), the crater profile of the last output whose
         surface was finite, and each plot it can draw; a plot it cannot is skipped, with
-        the reason in summary.json's `skipped_outputs` (and on the console, cli.py)."""
+        the reason in summary.json's `skipped_outputs` (and on the console, cli.py). An
+        interrupted run (status "interrupted", SIGTERM/SIGINT) is treated the same way.
+        history.csv has been written row by row; here it is closed. extra: more keys of
+        the summary (the signal of an interrupted run)."""
         unstable = status != "done"
         skipped = {}
-        if self.xdmf is not None:
-            self.xdmf.close()
-            self.xdmf = None
+        self.close_fields()
         section = far_field_section(sim)   # collective
         if not self.root:
             return None
+        self._close_history()
         rows = self.rows
-        extra = [c for c in rows[0] if c not in HISTORY_COLUMNS] if rows else []
-        with open(os.path.join(self.outdir, "history.csv"), "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=HISTORY_COLUMNS + extra, extrasaction="ignore")
-            w.writeheader()
-            for r in rows:
-                w.writerow({k: (f"{v:.12g}" if isinstance(v, float) else v) for k, v in r.items()})
         ctx = sim.ctx
         summary = {
             "status": status, "message": message,
@@ -132,6 +182,7 @@ class OutputWriter:
             summary["near_field_warning"] = sim.near_field.warning()
         if sim.crater is not None:
             summary["crater_profile_time"] = sim.crater.last_good_time
+        summary.update(extra or {})
         summary["skipped_outputs"] = skipped
         self._write_summary(summary)
 
@@ -164,9 +215,20 @@ class OutputWriter:
             self._write_summary(summary)
         return summary
 
+    def close_fields(self):
+        """Close the far field's XDMF/HDF5 files (collective; again: nothing)."""
+        if self.xdmf is not None:
+            self.xdmf.close()
+            self.xdmf = None
+
     def _write_summary(self, summary):
-        with open(os.path.join(self.outdir, "summary.json"), "w") as f:
+        """summary.json, atomically: a temporary file beside it, then os.replace."""
+        path = os.path.join(self.outdir, "summary.json")
+        tmp = path + ".tmp"
+        with open(tmp, "w") as f:
             json.dump(summary, f, indent=2, default=_plain)
+            f.flush()
+        os.replace(tmp, path)
 
 
 def write_crater_profile(crater, path):

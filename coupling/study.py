@@ -146,7 +146,8 @@ def _run_variant(scene_path, values, fixed, outdir):
     resident memory [MiB] as wait4 reports it: at least the study process's own, which a
     spawned child starts from; a finished run's summary has its own, which _row takes)."""
     sets = ["run.field_output=false"] + _overrides(values, fixed)
-    cmd = [sys.executable, "-m", "coupling", "run", scene_path, "-o", outdir,
+    # --overwrite: a variant run again (it did not finish) clears what its last try left
+    cmd = [sys.executable, "-m", "coupling", "run", scene_path, "-o", outdir, "--overwrite",
            "--quiet"] + [a for s in sets for a in ("--set", s)]
     t0 = time.perf_counter()
     with open(outdir + ".log", "w") as log:
@@ -256,7 +257,8 @@ def _row(k, values, meta, summary, vdir):
 
 
 def _status(code, vdir):
-    return {2: "invalid", 3: "unstable"}.get(code, f"failed (exit {code}, {vdir}.log)")
+    return {2: "invalid", 3: "unstable", 130: "interrupted", 143: "interrupted"}.get(
+        code, f"failed (exit {code}, {vdir}.log)")
 
 
 def numeric_columns(rows):
