@@ -81,6 +81,17 @@ def signal_name(signum):
     return signal.Signals(signum).name
 
 
+def _positive_int(text):
+    """argparse type: an integer >= 1 (0 ran the whole scene, -1 nothing with exit 0)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def _parser():
     p = argparse.ArgumentParser(prog="crater", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -92,7 +103,8 @@ def _parser():
                    help="clear an existing output folder of an earlier run first")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene key, e.g. --set sph.spacing=0.05")
-    r.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
+    r.add_argument("--max-steps", type=_positive_int, default=None,
+                   help="stop after this many steps (at least 1)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     c = sub.add_parser("check", help="validate a scene and print its plan; run nothing")
     c.add_argument("scene")

@@ -403,6 +403,8 @@ def apply_overrides(raw, overrides):
     """Set each override in the raw (unvalidated) scene dictionary, in place."""
     for text in overrides:
         path, value = parse_override(text)
+        if not path:
+            raise SceneError(f"--set {text}: no key before '=' (expected KEY.PATH=VALUE)")
         node = raw
         for depth, part in enumerate(path[:-1]):
             where = ".".join(path[: depth + 1])
@@ -430,6 +432,14 @@ def read_scene_dict(path):
             return tomllib.load(f)
     except FileNotFoundError:
         raise SceneError(f"{path}: no such scene file") from None
+    except IsADirectoryError:
+        raise SceneError(f"{path}: a folder, not a scene file") from None
+    except UnicodeDecodeError as err:
+        raise SceneError(f"{path}: not a UTF-8 text file ({err.reason} at byte {err.start})") from None
+    except RecursionError:
+        raise SceneError(f"{path}: nested too deeply to be a scene") from None
+    except OSError as err:
+        raise SceneError(f"{path}: cannot be read ({err.strerror})") from None
     except tomllib.TOMLDecodeError as err:
         raise SceneError(f"{path}: not valid TOML: {err}") from None
 

@@ -100,6 +100,45 @@ def test_invalid_scene_exits_2_with_one_line_and_writes_nothing(scene_file, tmp_
     assert not out.exists()
 
 
+def _bytes_scene(tmp_path, data):
+    path = tmp_path / "scene.toml"
+    path.write_bytes(data)
+    return str(path)
+
+
+@pytest.mark.parametrize("make_scene, words", [
+    (lambda tmp: _bytes_scene(tmp, b"\xff\xfe\x00 bad"), "not a UTF-8 text file"),
+    (lambda tmp: _bytes_scene(tmp, "title = 'x'".encode("utf-16")), "not a UTF-8 text file"),
+    (lambda tmp: str(tmp), "a folder, not a scene file"),
+], ids=["binary", "utf-16", "folder"])
+def test_unreadable_scene_files_exit_2_with_one_line(tmp_path, make_scene, words):
+    """Issue 13, section 2: a binary or UTF-16 file, or a folder, as the scene was a
+    traceback (exit 1); now exit 2, one line, nothing written."""
+    out = tmp_path / "never"
+    r = crater("run", make_scene(tmp_path), "-o", str(out), cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+def test_an_override_without_a_key_exits_2(scene_file, tmp_path):
+    """Issue 13, section 2: `--set =5` was an IndexError traceback."""
+    out = tmp_path / "never"
+    r = crater("run", str(scene_file), "-o", str(out), "--set", "=5", cwd=tmp_path)
+    assert r.returncode == 2 and "no key before '='" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+@pytest.mark.parametrize("steps", ["0", "-1"])
+def test_max_steps_below_one_is_refused(scene_file, tmp_path, steps):
+    """Issue 13, section 2: --max-steps 0 ran the whole scene and -1 nothing, both exit 0."""
+    out = tmp_path / "never"
+    r = crater("run", str(scene_file), "-o", str(out), "--max-steps", steps, cwd=tmp_path)
+    assert r.returncode == 2 and "must be at least 1" in r.stderr
+    assert "Traceback" not in r.stderr and not out.exists()
+
+
 def test_a_fixed_step_above_the_stable_step_is_refused(scene_file, tmp_path):
     """A fixed time step 7 times eq. (19)'s at C_CFL 0.7 (c = 82 m/s, h = 0.024 m: 2.05e-4
     s) blew the leap-frog up (exit 3 once it was NaN); it is refused before anything runs
