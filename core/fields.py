@@ -26,6 +26,7 @@ FIELDS = {
     "rebuild": (PER_STEP, "whether the neighbour list is rebuilt this step"),
     "neighbours": (PER_STEP, "the neighbour lists (CSR)"),
     "ghosts": (PER_STEP, "the mirror ghosts' sources and maps"),
+    "halo": (PER_STEP, "the other ranks' particles within reach, and their fields (MPI)"),
     "ghost_fields": (PER_STEP, "the ghosts' copies of their sources' fields"),
     "velocity_gradient": (PER_STEP, "L = grad v, eq. (9) [1/s]"),
     "shape_matrix": (PER_STEP, "the kernel-gradient correction's B (n, 3, 3)"),

@@ -19,13 +19,30 @@ PHASES = ("neighbours", "state", "timestep", "rates", "to_fe", "fe_step", "to_sp
 BEFORE_STEP_SIZE = ("neighbours", "state", "timestep")
 
 
+class OneRank:
+    """The reductions over MPI ranks that stages and the loop ask for, for one process: each
+    returns its argument. Distributed particles (sph/halo.py's Ranks) reduce over ranks."""
+    size = 1
+    rank = 0
+
+    def sum(self, value):
+        return value
+
+    def max(self, value):
+        return value
+
+    def min(self, value):
+        return value
+
+
 @dataclass
 class StepContext:
     """What the stages of one run share: the particles, the step sizes and the budgets.
 
     dt_prev [s] the last step (0 before the first), dt [s] this step, dt_kick [s] the
     leap-frog kick interval; impulse_external (3,) [N s] and work_external [J] of walls and
-    supports (not gravity, which is a potential: see potential_energy).
+    supports (not gravity, which is a potential: see potential_energy), over all ranks;
+    ranks: the reductions over the ranks that share the particles (OneRank: none).
     """
     particles: object
     time: float = 0.0
@@ -39,6 +56,10 @@ class StepContext:
     work_external: float = 0.0
     gravity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     stats: dict = field(default_factory=dict)
+    ranks: object = field(default_factory=OneRank)
+
+    #: the ranks' communicator is this process's, not state (coupling/checkpoint.py)
+    checkpoint_skip = ("ranks",)
 
     @property
     def kick_time(self):
@@ -48,10 +69,14 @@ class StepContext:
 
 
 class Stage:
-    """One physical thing done once per step; subclasses set phase, reads and writes."""
+    """One physical thing done once per step; subclasses set phase, reads and writes.
+
+    own_rows_only: the stage reads the fields of its own particles only, never of their
+    neighbours (with the particles spread over ranks, no halo update need precede it)."""
     phase = ""
     reads = ()
     writes = ()
+    own_rows_only = False
 
     @property
     def name(self):

@@ -18,6 +18,7 @@ import numpy as np
 from core.stages import StepContext
 
 from .bodies import build_particles, ground_level
+from .distributed import not_covered, spread_over_ranks
 from .effects import CALIBRATION_EFFECTS, band_geometry, is_coupled, wanted_effects
 from .geostatic import apply_geostatic_stress
 from .materials import resolve_materials
@@ -117,9 +118,11 @@ class Model:
         return ff
 
 
-def build_simulation(scene, report=None):
+def build_simulation(scene, report=None, comm=None):
     """Scene (validated) -> Simulation: the model, the stages of its effects, the plan.
-    report: None, or a callable given one line per stage of the build (Model.done)."""
+    report: None, or a callable given one line per stage of the build (Model.done); comm:
+    the ranks of a run without a far field (None: MPI.COMM_WORLD; COMM_SELF keeps all the
+    particles in this process under mpirun)."""
     from .loop import Simulation
     from .plan import build_plan
     model = Model(scene, resolve_materials(scene), report)
@@ -128,7 +131,8 @@ def build_simulation(scene, report=None):
     stage_list = [st for effect in effects for st in effect.stages(model)]
     far_field = model.far_field if scene.far_field is not None else None
     sim = Simulation(scene, build_plan(stage_list), model.particles, model.materials,
-                     model.index, far_field=far_field, effects=[e.name for e in effects])
+                     model.index, far_field=far_field, effects=[e.name for e in effects],
+                     comm=comm)
     sim.mesh_quality = model.mesh.quality if model.mesh is not None else None
     sim.far_field_mesh = model.mesh   # its MeshRecord (the section plot's triangles)
     sim.band_report = model.band_report
@@ -145,6 +149,12 @@ def build_simulation(scene, report=None):
     if sim.near_field is not None:
         sim.recorders.append(sim.near_field)
         sim.watchers.append(sim.near_field)
+    if sim.comm.size > 1 and not not_covered(sim):
+        spread_over_ranks(sim, sim.comm, report)
+    elif sim.comm.size > 1 and sim.particles is not None and report is not None \
+            and sim.comm.rank == 0:
+        report(f"build: every rank holds all {sim.particle_count:,} particles: distributed "
+               f"SPH does not cover {not_covered(sim)}")
     # the stages' own time: less the parts they built on first use (band, far field)
     model.done(f"stages {len(stage_list)}, plan built", t0 + model.reported - before)
     return sim

@@ -53,14 +53,50 @@ def available_memory():
 
 def ranks_on_this_machine():
     """How many ranks of this MPI job share this machine's memory (1 in serial): Open MPI's
-    OMPI_COMM_WORLD_LOCAL_SIZE. Every rank holds all the particles (the SPH side is not
-    distributed yet, issue 14), so they need that many times one rank's memory. Not a
-    collective: a scene is validated on rank 0 alone too (the section plot reads
-    scene.json)."""
+    OMPI_COMM_WORLD_LOCAL_SIZE. Where every rank holds all the particles (a scene with a
+    far field or a pounder, coupling/distributed.py), they need that many times one rank's
+    memory. Not a collective: a scene is validated on rank 0 alone too (the section plot
+    reads scene.json)."""
+    return _ranks("OMPI_COMM_WORLD_LOCAL_SIZE")
+
+
+def ranks_of_this_job():
+    """The ranks of this MPI job (1 in serial): OMPI_COMM_WORLD_SIZE, not a collective."""
+    return _ranks("OMPI_COMM_WORLD_SIZE")
+
+
+def _ranks(variable):
     try:
-        return max(1, int(os.environ.get("OMPI_COMM_WORLD_LOCAL_SIZE", "1")))
+        return max(1, int(os.environ.get(variable, "1")))
     except ValueError:
         return 1
+
+
+def spreads_particles(scene):
+    """Whether the scene's particles may be spread over ranks (coupling/distributed.py's
+    not_covered decides after the build; this is its part that the scene alone shows)."""
+    return scene.far_field is None and scene.impactor is None
+
+
+#: The fewest particles a rank may own when they are spread: a rank's box narrower than a
+#: few kernel supports would hold a halo larger than its own particles
+MIN_PARTICLES_PER_RANK = 100
+
+
+def check_rank_count(scene):
+    """Refuse a rank count that the particles cannot carry (issue 14, bad input): spread
+    over ranks, each must own at least MIN_PARTICLES_PER_RANK particles. Not a collective
+    (ranks_of_this_job)."""
+    ranks = ranks_of_this_job()
+    if ranks == 1 or not scene.bodies or not spreads_particles(scene):
+        return
+    dim, dx = scene.dimension, scene.sph.spacing
+    n = sum(estimate_body_particles(body, dim, dx)[0] for body in scene.bodies)
+    if n < MIN_PARTICLES_PER_RANK * ranks:
+        raise SceneError(
+            f"mpirun -n {ranks}: the bodies hold about {n:.0f} particles, fewer than the "
+            f"{MIN_PARTICLES_PER_RANK} each of {ranks} ranks must own; run on at most "
+            f"{max(1, int(n // MIN_PARTICLES_PER_RANK))} ranks, or give a finer sph.spacing")
 
 
 def _gb(n):
@@ -75,7 +111,7 @@ def check_particle_count(scene):
     n = sum(c[0] for c in counts)
     lattice = max((c[1] for c in counts), default=0.0)
     kind = "coupled" if scene.far_field is not None else "sph"
-    ranks = ranks_on_this_machine()
+    ranks = 1 if spreads_particles(scene) else ranks_on_this_machine()
     need = ranks * max(n * BYTES_PER_PARTICLE[kind], lattice * dim * 8 * (dim + 2))
     have = available_memory()
     if not (n <= PARTICLE_LIMIT and need <= have):

@@ -13,7 +13,7 @@ import time as wallclock
 import numpy as np
 
 from core.errors import RunUnstable
-from core.stages import StepContext
+from core.stages import OneRank, StepContext
 
 from .diagnostics import Budget, check_finite, particles_outside, preload_strain_energy
 from .far_field import FarFieldStep
@@ -26,12 +26,14 @@ class Simulation:
 
     #: not in a checkpoint's walk (coupling/checkpoint.py): the rows are saved as the
     #: history, the rest is configuration or belongs to this process
-    checkpoint_skip = ("history", "interrupted", "scene", "comm")
+    checkpoint_skip = ("history", "interrupted", "scene", "comm", "ranks", "_receiver_slots")
 
-    def __init__(self, scene, plan, particles, materials, index, far_field=None, effects=()):
+    def __init__(self, scene, plan, particles, materials, index, far_field=None, effects=(),
+                 comm=None):
         """plan: coupling.plan.Plan; particles: sph Particles or None; materials: {name:
         record}; index: {material name: particle indices}; far_field: fem FarField or None;
-        effects: the names of the effects the plan comes from (coupling/effects.py)."""
+        effects: the names of the effects the plan comes from (coupling/effects.py); comm:
+        the communicator of a run without a far field (None: MPI.COMM_WORLD)."""
         self.scene = scene
         self.effects = list(effects)
         self.plan = plan
@@ -48,21 +50,29 @@ class Simulation:
         self.dt0 = None
         self.history = []
         from mpi4py import MPI
-        self.comm = far_field.comm if far_field is not None else MPI.COMM_WORLD
+        self.comm = far_field.comm if far_field is not None else (comm or MPI.COMM_WORLD)
+        # the ranks that share the particles (coupling/distributed.py): one unless spread
+        self.ranks = OneRank()
+        self.spread = None          # sph.halo.SpreadOverRanks of distributed particles
+        self._receiver_slots = None  # (the ids array it was found in, {name: slot or -1})
         # receivers: the far field takes those inside its mesh, the nearest particle the rest
         self.fe_step = plan.first(FarFieldStep)
         fe_receivers = self.fe_step.receivers if self.fe_step is not None else {}
         self.receivers = {}
         if particles is not None:
-            self.x0 = particles.x[: particles.n_real].copy()
+            # the initial positions travel with the particles (Particles.state_of)
+            particles.extra["initial_position"] = particles.x[: particles.n_real].copy()
             self.domain = (self.x0.min(axis=0), self.x0.max(axis=0))   # particles_outside
             self.total_mass = float(particles.m[: particles.n_real].sum())
+            self.particle_count = particles.n_real
+            # a particle receiver is the nearest particle, named by its id
             for name, pt in scene.receivers.items():
                 if name not in fe_receivers:
-                    self.receivers[name] = int(np.argmin(np.linalg.norm(self.x0 - np.array(pt), axis=1)))
+                    nearest = int(np.argmin(np.linalg.norm(self.x0 - np.array(pt), axis=1)))
+                    self.receivers[name] = int(particles.pid[nearest])
         else:
-            self.x0 = np.zeros((0, scene.dimension))
             self.total_mass = 0.0
+            self.particle_count = 0
         # the budget's energy floor: the preload strain energy of the far field and of the
         # particles (coupling/diagnostics.py)
         self.budget = Budget((far_field.reference_strain_energy if far_field is not None else 0.0)
@@ -72,7 +82,8 @@ class Simulation:
         self.receiver_source = {
             name: "far field" if name in fe_receivers else
             f"particle {self.receivers[name]} at ("
-            + ", ".join(f"{c:.4g}" for c in self.x0[self.receivers[name]]) + ") m"
+            + ", ".join(f"{c:.4g}" for c in self.x0[self._slot_of_id(self.receivers[name])])
+            + ") m"
             for name in scene.receivers}
         self.crater = None          # CraterDiagnostics, with a pounder
         self.near_field = None      # NearFieldWatch, coupled with a plastic soil
@@ -90,6 +101,31 @@ class Simulation:
         # the time of the next output row [s] (Simulation.run; a checkpoint keeps it)
         self.next_output = None
 
+    @property
+    def x0(self):
+        """(n_real, dim) the initial positions of this rank's particles [m]."""
+        ps = self.particles
+        if ps is None:
+            return np.zeros((0, self.scene.dimension))
+        return ps.extra["initial_position"]
+
+    def _slot_of_id(self, pid):
+        ps = self.particles
+        return int(np.flatnonzero(ps.pid[: ps.n_real] == pid)[0])
+
+    def receiver_slots(self):
+        """{name: the slot of its particle on this rank, or -1} of the particle receivers
+        (found again after particles have moved between ranks)."""
+        ps = self.particles
+        if self._receiver_slots is None or self._receiver_slots[0] is not ps.pid:
+            pids = ps.pid[: ps.n_real]
+            slots = {}
+            for name, pid in self.receivers.items():
+                hit = np.flatnonzero(pids == pid)
+                slots[name] = int(hit[0]) if hit.size else -1
+            self._receiver_slots = (ps.pid, slots)
+        return self._receiver_slots[1]
+
     def _run_stages(self, stages):
         ctx, seconds, clock = self.ctx, self.stage_seconds, wallclock.perf_counter
         for st in stages:
@@ -104,7 +140,7 @@ class Simulation:
         for it, a test probing the integrator past its limit does not)."""
         ctx = self.ctx
         self._run_stages(self.pre)
-        dt = min(ctx.dt_limits.values())
+        dt = self.ranks.min(min(ctx.dt_limits.values()))
         if self.scene.run.time_step is not None:
             dt = self.scene.run.time_step
         if self.dt0 is None:
@@ -113,19 +149,38 @@ class Simulation:
         if dt > remaining:
             dt = max(remaining, 1e-12 * dt)
         if check_time_step and self.scene.run.time_step is not None:
-            check_fixed_step_now(self, dt)
+            self._agree(check_fixed_step_now, self, dt)
         ctx.dt = dt
         ctx.dt_kick = 0.5 * (ctx.dt_prev + dt)
         self._run_stages(self.post)
         ctx.time += dt
         ctx.step += 1
         ctx.dt_prev = dt
+        self._agree(self._checks)
+
+    def _checks(self):
+        ctx = self.ctx
         if self.particles is not None:
-            check_finite(self.particles, ctx.step, ctx.time, dt, self.dt0)
+            check_finite(self.particles, ctx.step, ctx.time, ctx.dt, self.dt0)
         if self.far_field is not None:
             check_far_field(self.far_field, ctx.step, ctx.time)
         for watcher in self.watchers:
             watcher.check(ctx)
+
+    def _agree(self, check, *args):
+        """check(*args), which raises RunUnstable; with particles spread over ranks, a
+        check that fails on one rank stops all of them with the lowest such rank's words."""
+        if self.ranks.size == 1:
+            check(*args)
+            return
+        message = None
+        try:
+            check(*args)
+        except RunUnstable as err:
+            message = str(err)
+        message = self.ranks.first_message(message)
+        if message:
+            raise RunUnstable(message)
 
     # ------------------------------------------------------------------ records
     def record(self):
@@ -147,10 +202,23 @@ class Simulation:
         mom = np.zeros(3)
         mom[:dim] = (m[:, None] * v).sum(axis=0)
         impulse = ctx.impulse_external + self.total_mass * ctx.gravity * ctx.kick_time
+        # this rank's sums, then the whole's (one reduction; none in a serial run)
+        slots = self.receiver_slots() if self.receivers else {}
+        local = [0.5 * float(np.sum(m * np.sum(v * v, axis=1))),
+                 float(np.sum(ps.m[:n] * e)) if ps is not None else 0.0, pe, *mom,
+                 float(np.sum(m * np.linalg.norm(v, axis=1)))]
+        for name, i in slots.items():
+            here = i >= 0
+            local += list(x[i] - self.x0[i]) if here else [0.0] * dim
+            local += list(v[i]) if here else [0.0] * dim
+        sums = local if self.ranks.size == 1 else [float(a) for a in self.ranks.sum(np.array(local))]
+        kinetic, internal, pe = sums[:3]
+        mom = np.array(sums[3:6])
+        moving_momentum = sums[6]
         row = {
             "time": ctx.time, "step": ctx.step, "dt": ctx.dt,
-            "kinetic_energy": 0.5 * float(np.sum(m * np.sum(v * v, axis=1))),
-            "internal_energy": float(np.sum(ps.m[:n] * e)) if ps is not None else 0.0,
+            "kinetic_energy": kinetic,
+            "internal_energy": internal,
             "fem_kinetic_energy": 0.0, "fem_strain_energy": 0.0,
             "impactor_kinetic_energy": 0.0, "potential_energy": pe,
             "absorbed_energy": 0.0, "damped_energy": 0.0, "external_work": ctx.work_external,
@@ -158,19 +226,20 @@ class Simulation:
             "impulse_x": impulse[0], "impulse_y": impulse[1], "impulse_z": impulse[2],
             "impactor_z": 0.0, "impactor_vz": 0.0, "crater_depth": 0.0,
         }
-        for name, i in self.receivers.items():
-            u = x[i] - self.x0[i]
+        at = 7
+        for name in slots:
             for a, axis in enumerate("xyz"[:dim]):
-                row[f"{name}_u{axis}"] = float(u[a])
+                row[f"{name}_u{axis}"] = float(sums[at + a])
             for a, axis in enumerate("xyz"[:dim]):
-                row[f"{name}_v{axis}"] = float(v[i, a])
+                row[f"{name}_v{axis}"] = float(sums[at + dim + a])
+            at += 2 * dim
         for rec in self.recorders:
             rec.record(ctx, row)
         # a NaN anywhere stops the run before the budget's max() can drop it
         check_row(row, ctx.step, ctx.time)
         # momentum's floor: gravity's impulse on the particles over one step
         gravity_step = self.total_mass * float(np.linalg.norm(ctx.gravity)) * (self.dt0 or 0.0)
-        self.budget.record(row, max(float(np.sum(m * np.linalg.norm(v, axis=1))), gravity_step))
+        self.budget.record(row, max(moving_momentum, gravity_step))
         check_row({k: row[k] for k in ("total_energy", "energy_balance")}, ctx.step, ctx.time)
         self.history.append(row)
         return row
@@ -181,8 +250,10 @@ class Simulation:
         speeds = {}
         if self.receivers:
             v = self.particles.v
-            for name, i in self.receivers.items():
-                speeds[name] = float(np.linalg.norm(v[i]))
+            slots = self.receiver_slots()
+            local = np.array([float(np.linalg.norm(v[i])) if i >= 0 else 0.0
+                              for i in slots.values()])
+            speeds.update(zip(slots, self.ranks.sum(local) if self.ranks.size > 1 else local))
         if self.fe_step is not None and self.fe_step.receivers:
             vel = self.fe_step.receiver_values().velocity
             for name, k in self.fe_step.receivers.items():
@@ -199,7 +270,10 @@ class Simulation:
         (diagnostics.particles_outside); (0, 0.0) without particles."""
         if self.particles is None:
             return 0, 0.0
-        return particles_outside(self.particles.x[: self.particles.n_real], *self.domain)
+        count, farthest = particles_outside(self.particles.x[: self.particles.n_real], *self.domain)
+        if self.ranks.size == 1:
+            return count, farthest
+        return int(self.ranks.sum(float(count))), self.ranks.max(farthest)
 
     # ------------------------------------------------------------------ run
     def run(self, writer=None, progress=None, max_steps=None, stop=None, checkpoints=None):

@@ -19,6 +19,8 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from .distributed import distribution_summary, gathered_particles
+
 HISTORY_COLUMNS = [
     "time", "step", "dt", "kinetic_energy", "internal_energy", "fem_kinetic_energy",
     "fem_strain_energy", "impactor_kinetic_energy", "potential_energy", "absorbed_energy",
@@ -109,8 +111,10 @@ class OutputWriter:
         if self.field_output:
             if self.xdmf is not None:
                 self.xdmf.write(row["time"])
-            if self.root and sim.particles is not None:
-                self._write_particles(sim, len(self.pvd), row["time"])
+            if sim.particles is not None:
+                view = gathered_particles(sim)   # collective when the particles are spread
+                if self.root:
+                    self._write_particles(view, len(self.pvd), row["time"])
         if self.root:
             self._write_summary(self._progress_summary(sim))
 
@@ -152,7 +156,7 @@ class OutputWriter:
             "status": "running", "message": "",
             "steps": ctx.step, "final_time": ctx.time,
             "wall_time_s": wallclock.perf_counter() - self._t0,
-            "particles": int(sim.particles.n_real) if sim.particles is not None else 0,
+            "particles": sim.particle_count,
             "fem_nodes": int(sim.far_field.num_global_nodes) if sim.far_field is not None else 0,
             "ranks": sim.comm.size, "stages": sim.plan.names(),
             "stage_seconds": sim.stage_seconds,
@@ -160,16 +164,16 @@ class OutputWriter:
             "ppv": sim.ppv,
         }
 
-    def _write_particles(self, sim, k, time):
+    def _write_particles(self, ps, k, time):
+        """particles/particles_K.vtu of ps (coupling.distributed.gathered_particles)."""
         import meshio
-        ps = sim.particles
         n = ps.n_real
         pts = np.zeros((n, 3))
         pts[:, : ps.dim] = ps.x[:n]
         vel = np.zeros((n, 3))
         vel[:, : ps.dim] = ps.v[:n]
         disp = np.zeros((n, 3))
-        disp[:, : ps.dim] = ps.x[:n] - sim.x0
+        disp[:, : ps.dim] = ps.x[:n] - ps.x0
         name = f"particles_{k:05d}.vtu"
         mesh = meshio.Mesh(pts, [("vertex", np.arange(n).reshape(-1, 1))], point_data={
             "velocity": vel, "displacement": disp, "density": ps.rho[:n].copy(),
@@ -203,6 +207,9 @@ class OutputWriter:
         skipped = {}
         self.close_fields()
         section = far_field_section(sim, ids=True)   # collective
+        view = gathered_particles(sim) if sim.particles is not None else None   # collective
+        thrown = sim.thrown()   # collective
+        spread = distribution_summary(sim)   # collective
         if not self.root:
             return None
         self._close_history()
@@ -211,7 +218,7 @@ class OutputWriter:
         summary = {
             "status": status, "message": message,
             "steps": ctx.step, "final_time": ctx.time, "wall_time_s": wall_time,
-            "particles": int(sim.particles.n_real) if sim.particles is not None else 0,
+            "particles": sim.particle_count,
             "fem_nodes": int(sim.far_field.num_global_nodes) if sim.far_field is not None else 0,
             "ranks": sim.comm.size, "stages": sim.plan.names(),
             "stage_seconds": sim.stage_seconds,
@@ -219,13 +226,15 @@ class OutputWriter:
             "energy_error": sim.budget.energy_error,
             # the far field's rollers and dashpots take impulses that it does not book yet
             "momentum_error": sim.budget.momentum_error if sim.far_field is None else None,
-            "particle_steps_per_second": (sim.particles.n_real * ctx.step / wall_time
-                                          if wall_time > 0 and sim.particles is not None else 0.0),
+            "particle_steps_per_second": (sim.particle_count * ctx.step / wall_time
+                                          if wall_time > 0 else 0.0),
             "ppv": sim.ppv,
             "receiver_source": sim.receiver_source,
             "peak_memory_mib": peak_memory_mib(),   # rank 0's
         }
-        summary["particles_outside"], summary["farthest_outside"] = sim.thrown()
+        summary["particles_outside"], summary["farthest_outside"] = thrown
+        if spread is not None:
+            summary["distributed"] = spread
         if sim.near_field is not None:
             summary["near_field_edge_share"] = sim.near_field.share
             summary["near_field_warning"] = sim.near_field.warning()
@@ -253,10 +262,10 @@ class OutputWriter:
             if rows:
                 draw("pounder.png", plot_pounder, rows, os.path.join(self.outdir, "pounder.png"))
         if sim.particles is not None:
-            why = _state_not_finite(sim, section)
+            why = _state_not_finite(sim, view, section)
             if why is None:
                 draw("von_mises_section.png", plot_von_mises_section, sim,
-                     os.path.join(self.outdir, "von_mises_section.png"), section)
+                     os.path.join(self.outdir, "von_mises_section.png"), section, view)
             else:
                 skipped["von_mises_section.png"] = (f"{why} at the stop (t = {ctx.time:.6g} s); "
                                                     "the last good fields are in the field output")
@@ -289,10 +298,9 @@ def write_crater_profile(crater, path):
             w.writerow([f"{r:.6g}", f"{z:.6g}", f"{d:.6g}"])
 
 
-def _state_not_finite(sim, section):
-    """Why the section through the state cannot be drawn (particles' positions or stress,
-    the far field's section, the pounder not finite), or None."""
-    ps = sim.particles
+def _state_not_finite(sim, ps, section):
+    """Why the section through the state cannot be drawn (particles' positions or stress
+    (ps: gathered_particles), the far field's section, the pounder not finite), or None."""
     n = ps.n_real
     if not (np.isfinite(ps.x[:n]).all() and np.isfinite(ps.s[:n]).all()):
         return "the particles' positions or stresses are not finite"
@@ -408,16 +416,16 @@ def von_mises_plane(sig):
     return np.sqrt(1.5 * np.einsum("kij,kij->k", dev, dev))
 
 
-def plot_von_mises_section(sim, path, far_field=None):
+def plot_von_mises_section(sim, path, far_field=None, particles=None):
     """The section through the axis, as the paper's Fig. 7 (coupling/section_plot.py: one
     contour of effective stress over the particles and the far field, the pounder, the
     crater): of the run's last field output when it wrote one (what `crater plot OUTDIR`
     draws; in a run stopped by a guard, its last good state), else of the state in memory
-    (far_field: far_field_section(sim, ids=True))."""
+    (far_field: far_field_section(sim, ids=True); particles: gathered_particles(sim))."""
     from . import section_plot
     outdir = os.path.dirname(path) or "."
     if os.path.exists(os.path.join(outdir, "particles.pvd")):
         section = section_plot.read_section(outdir)
     else:
-        section = section_plot.simulation_section(sim, far_field)
+        section = section_plot.simulation_section(sim, far_field, particles)
     section_plot.draw_section(section, path)

@@ -349,18 +349,22 @@ def _edges(ax, xy, edges, **style):
 
 
 # ---------------------------------------------------------------- from memory
-def simulation_section(sim, far_field=None):
+def simulation_section(sim, far_field=None, particles=None):
     """The Section of the state in memory (rank 0). far_field: (positions, von Mises, ids)
     of coupling.outputs.far_field_section(sim, ids=True), with sim.far_field_mesh (the
-    MeshRecord, the same on every rank) for its triangles."""
+    MeshRecord, the same on every rank) for its triangles; particles: the particles'
+    fields with x0 (coupling.distributed.gathered_particles; None: sim's own)."""
     from .impactor import PounderMotion
     from .outputs import von_mises
     scene, dx = sim.scene, sim.scene.sph.spacing
-    ps, dim = sim.particles, sim.scene.dimension
-    particles = None
+    dim = sim.scene.dimension
+    if particles is None and sim.particles is not None:
+        from .distributed import gathered_particles
+        particles = gathered_particles(sim)
+    ps, particles = particles, None
     if ps is not None:
         n = ps.n_real
-        particles = slice_particles(ps.x[:n], sim.x0[:n], von_mises(ps.s[:n]), dim, dx)
+        particles = slice_particles(ps.x[:n], ps.x0[:n], von_mises(ps.s[:n]), dim, dx)
     ff = None
     record = getattr(sim, "far_field_mesh", None)
     if far_field is not None and len(far_field) == 3 and record is not None:

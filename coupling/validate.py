@@ -24,7 +24,8 @@ from core.errors import MeshError, SceneError
 from meshes.record import BAR_GROUPS, CRATER_GROUPS, LAMB_GROUPS, Group
 
 from .bodies import fill_body
-from .capacity import check_far_field_size, check_neighbour_count, check_particle_count
+from .capacity import (check_far_field_size, check_neighbour_count, check_particle_count,
+                       check_rank_count)
 from .far_field import INTERFACE_GROUPS
 
 #: the keys each body shape needs
@@ -273,6 +274,7 @@ def _check_bodies(scene):
             raise SceneError(f"{where}.length: required for the cantilever_first_mode profile")
     if scene.bodies:
         check_particle_count(scene)
+        check_rank_count(scene)
     for b, body in enumerate(scene.bodies):
         x, _ = fill_body(body, dim, scene.sph.spacing)
         if len(x) == 0:

@@ -135,6 +135,7 @@ class ArtificialStress(Stage):
         r_tensor = ps.extra.get("artificial_stress")
         if r_tensor is None or r_tensor.shape[0] < n:
             r_tensor = ps.extra["artificial_stress"] = np.zeros((ps.capacity, 3, 3))
+            ps.scratch_names.add("artificial_stress")
         compute_artificial_stress(n, ps.dim, self.epsilon, ps.rho, ps.p, ps.s, r_tensor)
         add_artificial_stress_rates(self.kernel, self.exponent, self.spacing, ps.x[:n],
                                     ps.v_pred[:n], ps.m[:n], ps.h[:n], r_tensor, ps.nbr_start,

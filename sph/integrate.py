@@ -91,8 +91,8 @@ def update_smoothing_length(n_real, dim, rho, rho0, h0, hmin, hmax, out_h):
 
 
 @njit(cache=True, parallel=True)
-def compute_cfl_time_step(n_real, h, c, v, cfl):
-    """dt = C_cfl min_i h_i / (c_i + s), s the largest particle speed, paper eq. (19) [s]."""
+def largest_speed(n_real, v):
+    """max_i |v_i| [m/s] over the real particles (0 for none)."""
     dim = v.shape[1]
     chunk = (n_real + REDUCTION_CHUNKS - 1) // REDUCTION_CHUNKS
     speed2 = np.zeros(REDUCTION_CHUNKS)
@@ -102,7 +102,14 @@ def compute_cfl_time_step(n_real, h, c, v, cfl):
             for d in range(dim):
                 s2 += v[i, d] * v[i, d]
             speed2[b] = max(speed2[b], s2)
-    smax = math.sqrt(speed2.max())
+    return math.sqrt(speed2.max())
+
+
+@njit(cache=True, parallel=True)
+def cfl_time_step(n_real, h, c, smax, cfl):
+    """dt = C_cfl min_i h_i / (c_i + smax) [s], eq. (19), smax [m/s] the largest speed (of
+    all ranks' particles, when they are spread)."""
+    chunk = (n_real + REDUCTION_CHUNKS - 1) // REDUCTION_CHUNKS
     dt_chunk = np.full(REDUCTION_CHUNKS, np.inf)
     for b in prange(REDUCTION_CHUNKS):
         for i in range(b * chunk, min((b + 1) * chunk, n_real)):

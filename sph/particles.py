@@ -1,9 +1,11 @@
 """The SPH particles as a structure of arrays.
 
-Real particles occupy slots 0..n_real-1; ghost (mirror) particles follow, 0..n_ghost-1 after
-them, rebuilt every step (sph/boundaries.py). Arrays that ghosts need (the fields read by the
+Real particles (this rank's own) occupy slots 0..n_real-1; under MPI the halo follows,
+n_halo copies of other ranks' particles within reach (sph/halo.py), and then the ghost
+(mirror) particles, 0..n_ghost-1 after the sources (real and halo), rebuilt with the
+neighbour list (sph/boundaries.py). Arrays that halo and ghosts need (the fields read by the
 pair sweeps) have room for them; rates exist for real particles only. Every particle carries
-a global id `pid` that survives reordering and, later, distribution over ranks.
+a global id `pid` that survives reordering and migration between ranks.
 
 Fields (SI): x, v (n, dim) [m, m/s]; m [kg]; rho, rho0 [kg/m^3]; h, h0 [m]; p [Pa,
 compression-positive]; s (n, 3, 3) [Pa] deviatoric stress; c [m/s] sound speed; e [J/kg]
@@ -25,6 +27,7 @@ class Particles:
         self.n_real = n
         self.dim = dim
         self.n_ghost = 0
+        self.n_halo = 0
         self.capacity = n
         self.x = x.copy()
         self.v = np.ascontiguousarray(v, dtype=np.float64).reshape(n, dim).copy()
@@ -63,12 +66,65 @@ class Particles:
         self.ghost_offset = np.zeros((0, 3))
         self.ghost_velocity_map = np.zeros((0, 3, 3))
         self.ghost_stress_map = np.zeros((0, 3, 3))
-        # fields that only some stages need, allocated by them (require())
+        # fields that only some stages need, allocated by them (require()), and the names
+        # of those among them that are work space (scratch()), not per-particle state
         self.extra = {}
+        self.scratch_names = set()
+
+    @property
+    def n_sources(self):
+        """The points mirror ghosts are made of: the real particles and the halo."""
+        return self.n_real + self.n_halo
 
     @property
     def n_total(self):
-        return self.n_real + self.n_ghost
+        return self.n_real + self.n_halo + self.n_ghost
+
+    # per-particle state of the real particles besides the ghost-carrying fields and extra
+    _per_particle = ("rho0", "h0", "free", "e", "material", "pid", "dv_dt", "dv_dt_external",
+                     "dv_dt_mirror", "mirror_power", "de_dt", "drho_dt", "velocity_gradient")
+
+    def state_of(self, index):
+        """{name: rows} of every per-particle field of the real particles `index` (a copy):
+        what a particle takes with it to another rank (sph/halo.py). The ghost-carrying
+        fields, the rates, and the extra fields of n_real rows that are not work space."""
+        out = {}
+        for name in self._with_ghosts + self._per_particle:
+            out[name] = getattr(self, name)[index]
+        for name, arr in self.extra.items():
+            if name not in self.scratch_names and arr.shape[0] == self.n_real:
+                out["extra:" + name] = arr[index]
+        return out
+
+    def keep_and_add(self, keep, incoming):
+        """Keep the real particles `keep` (in that order) and append `incoming` (a dict as
+        state_of returns, or None); halo and ghosts are dropped (rebuilt with the neighbour
+        list), work space freed, the neighbour list emptied."""
+        added = 0 if incoming is None else int(incoming["pid"].shape[0])
+        n_new = keep.shape[0] + added
+        for name in self._with_ghosts + self._per_particle:
+            old = getattr(self, name)
+            new = np.zeros((n_new,) + old.shape[1:], dtype=old.dtype)
+            new[: keep.shape[0]] = old[keep]
+            if added:
+                new[keep.shape[0]:] = incoming[name]
+            setattr(self, name, new)
+        for name in list(self.extra):
+            arr = self.extra[name]
+            if name in self.scratch_names or arr.shape[0] != self.n_real:
+                del self.extra[name]
+                continue
+            new = np.zeros((n_new,) + arr.shape[1:], dtype=arr.dtype)
+            new[: keep.shape[0]] = arr[keep]
+            if added:
+                new[keep.shape[0]:] = incoming["extra:" + name]
+            self.extra[name] = new
+        self.scratch_names.clear()
+        self.n_real = self.capacity = n_new
+        self.n_halo = self.n_ghost = 0
+        self.nbr_start = np.zeros(n_new + 1, dtype=np.int64)
+        self.nbr_index = np.zeros(0, dtype=np.int32)
+        self.nbr_upper = np.zeros(n_new, dtype=np.int32)
 
     def ensure_capacity(self, n_total):
         """Grow the ghost-carrying arrays to hold n_total points; the ghost part grows by
@@ -99,4 +155,5 @@ class Particles:
         if arr is None or arr.shape[0] < self.capacity:
             arr = np.empty((self.capacity,) + tuple(tail_shape))
             self.extra[name] = arr
+            self.scratch_names.add(name)
         return arr

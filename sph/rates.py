@@ -70,7 +70,8 @@ def sweep_chunks(threads):
 @njit(cache=True, parallel=True)
 def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h, c, w, nbr_start,
                                       nbr_index, nbr_upper, n_real, alpha, beta, eps0, chunk_buffer,
-                                      out_dv_dt, out_dv_dt_mirror, out_mirror_power, out_de_dt):
+                                      out_dv_dt, out_dv_dt_mirror, out_mirror_power, out_de_dt,
+                                      mirror_start=-1):
     """Momentum (18) and energy (11) rates; see the module docstring.
 
     x, v (n, dim) [m, m/s]; m, rho, h, c (n,) [kg, kg/m^3, m, m/s];
@@ -80,11 +81,14 @@ def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h,
     alpha, beta, eps0: artificial viscosity parameters [-]; chunk_buffer
     (chunks - 1, n_real, >= 4) work space (see below).
     out_dv_dt (n_real, dim) [m/s^2] overwritten: all pair forces; out_dv_dt_mirror
-    (n_real, dim) overwritten: the part of out_dv_dt due to ghost neighbours (j >= n_real),
-    i.e. the boundary's reaction; out_mirror_power (n_real,) [W/kg] overwritten: the energy
-    the ghost pairs bring into the real particles, sum_g 1/2 f_ig . (v_i + v_g) (the other
-    half of each pair's work, -1/2 f_ig . v_ig, is in de_dt); it vanishes in sum for
-    symmetry planes (the mirrored system conserves energy and is twice the real one);
+    (n_real, dim) overwritten: the part of out_dv_dt due to ghost neighbours (j >=
+    mirror_start, -1 for n_real; under MPI the halo, other ranks' particles, lies
+    between n_real and mirror_start: its pairs belong to the real row alone, as a
+    ghost's do, but they are internal forces), i.e. the boundary's reaction;
+    out_mirror_power (n_real,) [W/kg] overwritten: the energy the ghost pairs bring
+    into the real particles, sum_g 1/2 f_ig . (v_i + v_g) (the other half of each pair's
+    work, -1/2 f_ig . v_ig, is in de_dt); it vanishes in sum for symmetry planes (the
+    mirrored system conserves energy and is twice the real one);
     out_de_dt (n_real,) [J/kg/s] overwritten.
 
     Each pair of real particles is evaluated once, in the row of its lower index (the
@@ -106,6 +110,7 @@ def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h,
     """
     dim = x.shape[1]
     sr = stress_over_rho2
+    first_mirror = n_real if mirror_start < 0 else mirror_start
     n_chunks = chunk_buffer.shape[0] + 1
     rows = (n_real + n_chunks - 1) // n_chunks
     out_dv_dt[:n_real] = 0.0
@@ -178,15 +183,16 @@ def compute_momentum_and_energy_rates(kernel, x, v, m, rho, stress_over_rho2, h,
                 a2 += mj * f2
                 dei += mj * fv
                 if j >= n_real:
-                    b0 += mj * f0
-                    b1 += mj * f1
-                    b2 += mj * f2
-                    work = f0 * (vi0 + v[j, 0])
-                    if dim > 1:
-                        work += f1 * (vi1 + v[j, 1])
-                    if dim > 2:
-                        work += f2 * (vi2 + v[j, 2])
-                    power += 0.5 * mj * work
+                    if j >= first_mirror:
+                        b0 += mj * f0
+                        b1 += mj * f1
+                        b2 += mj * f2
+                        work = f0 * (vi0 + v[j, 0])
+                        if dim > 1:
+                            work += f1 * (vi1 + v[j, 1])
+                        if dim > 2:
+                            work += f2 * (vi2 + v[j, 2])
+                        power += 0.5 * mj * work
                 elif chunk == 0:
                     out_dv_dt[j, 0] -= mi * f0
                     if dim > 1:

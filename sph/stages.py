@@ -27,6 +27,7 @@ class VerletSkin(Stage):
     skin: float            # [m]
     support_ratio: float
     phase = "neighbours"
+    own_rows_only = True
     reads = ("x", "h")
     writes = ("rebuild",)
 
@@ -67,14 +68,15 @@ class MirrorGhosts(Stage):
 
     def __call__(self, ctx):
         ps = ctx.particles
+        n_src = ps.n_sources   # the real particles and, under MPI, the halo
         if not ctx.rebuild_neighbours:
-            boundaries.move_mirror_ghosts(ps.n_real, ps.n_ghost, ps.ghost_source,
+            boundaries.move_mirror_ghosts(n_src, ps.n_ghost, ps.ghost_source,
                                           ps.ghost_reflection, ps.ghost_offset, ps.x[: ps.n_total])
             refresh_ghosts(ps, ctx.gravity)
             return
-        reach = self.support_ratio * float(ps.h[: ps.n_real].max()) + self.skin
+        reach = self.support_ratio * ctx.ranks.max(float(ps.h[:n_src].max(initial=0.0))) + self.skin
         while True:
-            cap_g = ps.capacity - ps.n_real
+            cap_g = ps.capacity - n_src
             if ps.ghost_source.shape[0] < cap_g:
                 ps.ghost_source = np.zeros(cap_g, dtype=np.int64)
                 ps.ghost_reflection = np.zeros((cap_g, 3, 3))
@@ -82,12 +84,12 @@ class MirrorGhosts(Stage):
                 ps.ghost_velocity_map = np.zeros((cap_g, 3, 3))
                 ps.ghost_stress_map = np.zeros((cap_g, 3, 3))
             count = boundaries.build_mirror_ghosts(
-                ps.n_real, reach, self.plane_point, self.plane_normal, self.plane_kind,
+                n_src, reach, self.plane_point, self.plane_normal, self.plane_kind,
                 ps.x, ps.ghost_source, ps.ghost_reflection, ps.ghost_offset, ps.ghost_velocity_map,
                 ps.ghost_stress_map)
             if count >= 0:
                 break
-            ps.ensure_capacity(ps.n_real + int(1.2 * -count) + 16)
+            ps.ensure_capacity(n_src + int(1.2 * -count) + 16)
         ps.n_ghost = count
         refresh_ghosts(ps, ctx.gravity)
 
@@ -100,7 +102,7 @@ def refresh_ghosts(ps, gravity=None):
     n = ps.n_total
     g = np.zeros(3) if gravity is None else gravity
     boundaries.refresh_mirror_ghosts(
-        ps.n_real, ps.n_ghost, ps.ghost_source, ps.ghost_stress_map, ps.ghost_velocity_map,
+        ps.n_sources, ps.n_ghost, ps.ghost_source, ps.ghost_stress_map, ps.ghost_velocity_map,
         ps.x[:n], g, ps.v[:n], ps.m[:n], ps.rho[:n], ps.h[:n], ps.p[:n], ps.s[:n], ps.c[:n],
         ps.stress_weight[:n])
 
@@ -134,6 +136,7 @@ def sweep_buffer(ps):
     buf = ps.extra.get("sweep_chunks")
     if buf is None or buf.shape[0] != chunks - 1:
         buf = ps.extra["sweep_chunks"] = np.zeros((chunks - 1, ps.n_real, 9))
+        ps.scratch_names.add("sweep_chunks")
     return buf
 
 
@@ -179,6 +182,7 @@ class KernelGradientCorrection(Stage):
 class DensityUpdate(Stage):
     """rho_n = rho_{n-1} + dt_{n-1} drho/dt, continuity eq. (9)."""
     phase = "state"
+    own_rows_only = True
     reads = ("drho_dt", "rho")
     writes = ("rho",)
 
@@ -193,6 +197,7 @@ class VariableSmoothingLength(Stage):
     h_min: float
     h_max: float
     phase = "state"
+    own_rows_only = True
     reads = ("rho",)
     writes = ("h",)
 
@@ -214,6 +219,7 @@ class ElasticStress(Stage):
     shear_modulus: float
     bulk_modulus: float
     phase = "state"
+    own_rows_only = True
     reads = ("velocity_gradient", "rho")
     writes = ("p", "s", "c")
 
@@ -246,12 +252,15 @@ class CflTimeStep(Stage):
     """dt <= C_cfl h / (c + s), paper eq. (19)."""
     cfl: float
     phase = "timestep"
+    own_rows_only = True
     reads = ("h", "c", "v")
     writes = ("dt",)
 
     def __call__(self, ctx):
         ps = ctx.particles
-        ctx.dt_limits["sph_cfl"] = integrate.compute_cfl_time_step(ps.n_real, ps.h, ps.c, ps.v, self.cfl)
+        # the largest speed is every rank's (the loop takes the smallest step of them all)
+        smax = ctx.ranks.max(integrate.largest_speed(ps.n_real, ps.v))
+        ctx.dt_limits["sph_cfl"] = integrate.cfl_time_step(ps.n_real, ps.h, ps.c, smax, self.cfl)
 
 
 # ---------------------------------------------------------------- rates
@@ -259,6 +268,7 @@ class CflTimeStep(Stage):
 class PredictVelocity(Stage):
     """v_n ~ v_{n-1/2} + dt_k/2 a_{n-1}: the velocity at t_n that the rates use."""
     phase = "rates"
+    own_rows_only = True
     reads = ("v", "dv_dt@previous", "dt")
     writes = ("v_pred",)
 
@@ -266,7 +276,7 @@ class PredictVelocity(Stage):
         ps = ctx.particles
         integrate.predict_velocity(ps.n_real, 0.5 * ctx.dt_kick, ps.v, ps.dv_dt, ps.v_pred)
         if ps.n_ghost:
-            boundaries.mirror_vector_to_ghosts(ps.n_real, ps.n_ghost, ps.ghost_source,
+            boundaries.mirror_vector_to_ghosts(ps.n_sources, ps.n_ghost, ps.ghost_source,
                                                ps.ghost_velocity_map, ps.v_pred[: ps.n_total])
 
 
@@ -295,7 +305,7 @@ class MomentumAndEnergy(Stage):
             self.kernel, ps.x[:n], ps.v_pred[:n], ps.m[:n], ps.rho[:n], stress_over_rho2[:n],
             ps.h[:n], ps.c[:n], ps.stress_weight[:n], ps.nbr_start, ps.nbr_index, ps.nbr_upper,
             ps.n_real, self.alpha, self.beta, self.eps0, sweep_buffer(ps), ps.dv_dt,
-            ps.dv_dt_mirror, ps.mirror_power, ps.de_dt)
+            ps.dv_dt_mirror, ps.mirror_power, ps.de_dt, ps.n_sources)
         ps.dv_dt_external[:] = 0.0
 
 
@@ -304,6 +314,7 @@ class Gravity(Stage):
     """Body force g [m/s^2] (its work is the change of potential energy)."""
     g: np.ndarray
     phase = "rates"
+    own_rows_only = True
     reads = ("dv_dt",)
     writes = ("dv_dt",)
 
@@ -325,6 +336,7 @@ class LennardJonesWalls(Stage):
     p1: float = 12.0
     p2: float = 4.0
     phase = "rates"
+    own_rows_only = True
     reads = ("x", "dv_dt")
     writes = ("dv_dt", "dv_dt_external")
 
@@ -344,6 +356,7 @@ class LennardJonesWalls(Stage):
 class LeapFrog(Stage):
     """Kick and drift, sph/integrate.py; the external impulse and work are recorded."""
     phase = "integrate"
+    own_rows_only = True
     reads = ("dv_dt", "dv_dt_external", "dv_dt_mirror", "mirror_power", "de_dt", "dt")
     writes = ("v", "x", "e")
 
@@ -352,8 +365,10 @@ class LeapFrog(Stage):
         impulse, work = integrate.kick_drift(ps.n_real, ctx.dt_kick, ctx.dt, ps.dv_dt,
                                              ps.dv_dt_external, ps.dv_dt_mirror, ps.mirror_power,
                                              ps.m, ps.de_dt, ps.v, ps.x, ps.e)
-        ctx.impulse_external += impulse
-        ctx.work_external += work
+        # under MPI the impulse and work of every rank's particles (core.stages.OneRank)
+        both = ctx.ranks.sum(np.append(impulse, work))
+        ctx.impulse_external += both[:3]
+        ctx.work_external += both[3]
 
 
 @dataclass
@@ -363,6 +378,7 @@ class PrescribedVelocity(Stage):
     index: np.ndarray
     velocity: np.ndarray
     phase = "rates"
+    own_rows_only = True
     reads = ("v", "dv_dt", "dt")
     writes = ("dv_dt", "dv_dt_external")
 
@@ -384,6 +400,7 @@ class TaitPressure(Stage):
     sound_speed: float
     exponent: float
     phase = "state"
+    own_rows_only = True
     reads = ("rho",)
     writes = ("p", "s", "c")
 
@@ -406,6 +423,7 @@ class SoilAndFoamStress(Stage):
     material: object
     index: np.ndarray
     phase = "state"
+    own_rows_only = True
     reads = ("velocity_gradient", "rho")
     writes = ("p", "s", "c")
 

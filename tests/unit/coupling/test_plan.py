@@ -9,6 +9,7 @@ import coupling.far_field
 import coupling.impactor
 import sph.artificial_stress
 import sph.corrected_momentum
+import sph.halo
 import sph.stages
 from core.errors import PlanError
 from core.fields import FIELDS, PER_STEP, STATE, field_kind
@@ -71,8 +72,8 @@ def test_phases_sort_stably_and_the_plan_splits_at_the_step_size():
 
 
 def _stage_classes():
-    modules = (sph.stages, sph.artificial_stress, sph.corrected_momentum, coupling.far_field,
-               coupling.band, coupling.impactor)
+    modules = (sph.stages, sph.artificial_stress, sph.corrected_momentum, sph.halo,
+               coupling.far_field, coupling.band, coupling.impactor)
     return {cls for mod in modules for _, cls in inspect.getmembers(mod, inspect.isclass)
             if issubclass(cls, Stage) and cls is not Stage}
 

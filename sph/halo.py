@@ -1,0 +1,355 @@
+"""The SPH particles spread over MPI ranks: ownership in space, the halo, migration.
+
+- Ownership: recursive coordinate bisection (RCB, Berger & Bokhari 1987, IEEE Trans.
+  Computers 36:570) of the particles, weighted by each particle's pair count (its
+  neighbour-list row), so that each rank gets an equal share of the pair sweeps' work.
+  Each rank owns the particles inside its box; the boxes tile space (the outer ones reach
+  to infinity), a cut lies half way between two lattice coordinates.
+- Halo: each rank holds, after its own particles, copies of the other ranks' particles
+  that lie (or whose mirror images lie) within a pair support plus the Verlet skin of its
+  box, kappa h_max + skin. They are columns of the neighbour lists, never rows: a pair with
+  a halo particle is evaluated by each of its two ranks for its own particle (the rates'
+  one-sided columns, sph/rates.py), so the two halves are equal and opposite to round-off.
+  Mirror ghosts are made on each rank from its own particles and its halo.
+- Each step the fields the pair sweeps read are sent (SpreadOverRanks: all of them, after
+  the drift; HaloRefresh: those a stage of the step has changed before a stage that reads
+  them from neighbours), by one MPI_Alltoallv over the ranks, buffers kept between steps.
+- Migration: at each neighbour rebuild (a decision all ranks take together) a particle
+  outside its rank's box moves, with its whole state and its global id, to the rank whose
+  box holds it; the boxes are cut again when the busiest rank has `imbalance_limit` times
+  the mean pair count. The particle count, the masses and the ids are checked exactly at
+  every migration (integer checksums of their bit patterns, independent of order).
+
+Every rank starts from the whole set of particles (the scene's build) and keeps its own
+(SpreadOverRanks.distribute); after that it holds only its own and its halo.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+from mpi4py import MPI
+
+from core.errors import RunUnstable
+from core.stages import Stage
+
+from . import boundaries
+
+#: the fields the pair sweeps read of a neighbour (Particles._with_ghosts)
+HALO_FIELDS = ("x", "v", "v_pred", "m", "rho", "h", "p", "s", "c", "stress_weight")
+
+
+class Ranks:
+    """The reductions over the ranks of comm that stages and the loop ask for (the serial
+    counterpart is core.stages.OneRank): a float or an array in, the same shape out."""
+
+    def __init__(self, comm):
+        self.comm = comm
+        self.size = comm.size
+        self.rank = comm.rank
+
+    def _reduce(self, value, op):
+        if np.ndim(value) == 0:
+            return type(value)(self.comm.allreduce(value, op=op)) if isinstance(value, (int, float)) \
+                else self.comm.allreduce(value, op=op)
+        arr = np.ascontiguousarray(value, dtype=np.float64)
+        out = np.empty_like(arr)
+        self.comm.Allreduce(arr, out, op=op)
+        return out
+
+    def sum(self, value):
+        return self._reduce(value, MPI.SUM)
+
+    def max(self, value):
+        return self._reduce(value, MPI.MAX)
+
+    def min(self, value):
+        return self._reduce(value, MPI.MIN)
+
+    def first_message(self, message):
+        """The message of the lowest rank that has one (a str), or None: how a check that
+        failed on one rank stops all of them together."""
+        for m in self.comm.allgather(message):
+            if m:
+                return m
+        return None
+
+
+# ---------------------------------------------------------------- ownership
+def rcb_boxes(x, weight, parts):
+    """Recursive coordinate bisection of the points x (n, dim) [m] with weights (n,) into
+    `parts` boxes of about equal weight: (lo, hi), each (parts, dim) [m], box r holding
+    lo <= x < hi (the outer faces at -inf / +inf). Each cut is across the longest extent of
+    its points, half way between two distinct coordinates, and splits the weight in the
+    ratio of the parts on either side (floor(k/2) : ceil(k/2)). Depends only on the set of
+    points and weights, not on their order."""
+    n, dim = x.shape
+    lo = np.full((parts, dim), -np.inf)
+    hi = np.full((parts, dim), np.inf)
+
+    def split(idx, first, count, box_lo, box_hi):
+        if count == 1:
+            lo[first], hi[first] = box_lo, box_hi
+            return
+        left = count // 2
+        pts = x[idx]
+        if idx.size == 0:
+            axis, cut = 0, 0.5 * (max(box_lo[0], -1e300) + min(box_hi[0], 1e300))
+        else:
+            axis = int(np.argmax(pts.max(axis=0) - pts.min(axis=0)))
+            cut = _cut(pts[:, axis], weight[idx], left / count)
+        go_left = pts[:, axis] < cut
+        left_hi, right_lo = box_hi.copy(), box_lo.copy()
+        left_hi[axis] = right_lo[axis] = cut
+        split(idx[go_left], first, left, box_lo, left_hi)
+        split(idx[~go_left], first + left, count - left, right_lo, box_hi)
+
+    split(np.arange(n), 0, parts, lo[0].copy(), hi[0].copy())
+    return lo, hi
+
+
+def _cut(coord, weight, share):
+    """A coordinate half way between two distinct values of coord such that the weight
+    below it is as near as it can be to share of the total."""
+    values, inverse = np.unique(coord, return_inverse=True)
+    if values.size == 1:
+        return float(values[0]) + 1.0   # all on one plane: the left part is empty
+    below = np.cumsum(np.bincount(inverse, weights=weight))   # weight up to each value
+    target = share * below[-1]
+    k = int(np.clip(np.searchsorted(below, target), 0, values.size - 2))
+    # below[k - 1] < target <= below[k]: cut after value k or after k - 1, the nearer one
+    if k > 0 and abs(below[k - 1] - target) < abs(below[k] - target):
+        k -= 1
+    return 0.5 * (float(values[k]) + float(values[k + 1]))
+
+
+def owners(x, lo, hi):
+    """(n,) the box (rank) of each point of x (n, dim): lo <= x < hi."""
+    out = np.full(x.shape[0], -1, dtype=np.int64)
+    for r in range(lo.shape[0]):
+        inside = np.all((x >= lo[r]) & (x < hi[r]), axis=1)
+        out[inside] = r
+    return out
+
+
+def box_distance(x, lo, hi):
+    """(n,) the distance [m] from each point of x (n, dim) to the box lo <= x < hi."""
+    gap = np.maximum(np.maximum(lo - x, x - hi), 0.0)
+    return np.sqrt(np.sum(gap * gap, axis=1))
+
+
+def mirror_images(x, reach, plane_point, plane_normal):
+    """(points (m, dim), source (m,)): x and the mirror images sph.boundaries makes of it
+    (every point, or earlier image, closer than reach to a plane on its inner side,
+    reflected across it, plane by plane)."""
+    pts, src = x, np.arange(x.shape[0])
+    for p0, nrm in zip(plane_point, plane_normal):
+        dist = (pts - p0) @ nrm
+        near = (dist >= 0.0) & (dist < reach)
+        pts = np.vstack([pts, pts[near] - 2.0 * dist[near, None] * nrm[None, :]])
+        src = np.concatenate([src, src[near]])
+    return pts, src
+
+
+# ---------------------------------------------------------------- the exchange
+def _alltoallv(comm, send, send_counts, recv_counts):
+    """Rows of send (grouped by destination, send_counts per rank) to the ranks; the rows
+    received, grouped by source rank (recv_counts per rank)."""
+    row = int(np.prod(send.shape[1:], dtype=np.int64))
+    dtype = np.uint8 if send.dtype == np.bool_ else send.dtype
+    send = np.ascontiguousarray(send, dtype=dtype).reshape(-1)
+    recv = np.empty(int(recv_counts.sum()) * row, dtype=dtype)
+    sc, rc = send_counts * row, recv_counts * row
+    sd = np.concatenate([[0], np.cumsum(sc)[:-1]])
+    rd = np.concatenate([[0], np.cumsum(rc)[:-1]])
+    comm.Alltoallv([send, (sc, sd)], [recv, (rc, rd)])
+    return recv
+
+
+def _checksum(ps):
+    """(count, sum of the masses' bit patterns, sum of the ids) of the real particles, as
+    exact integers: the same for the same set of particles in any order or place."""
+    n = ps.n_real
+    bits = int(ps.m[:n].view(np.uint64).sum(dtype=np.uint64))   # wraps: a sum mod 2^64
+    return n, bits, int(ps.pid[:n].sum())
+
+
+@dataclass
+class SpreadOverRanks(Stage):
+    """Each rank's own particles and its halo (module docstring); neighbours phase, after
+    the Verlet skin's check and before the mirror ghosts and the neighbour search.
+
+    support_ratio kappa; skin [m] the Verlet skin (0 without one); plane_point,
+    plane_normal (k, dim): the mirror planes (their images decide the halo too);
+    imbalance_limit: the busiest rank's pair count over the mean that cuts the boxes anew.
+    """
+    support_ratio: float
+    skin: float
+    plane_point: np.ndarray
+    plane_normal: np.ndarray
+    imbalance_limit: float = 1.1
+    lo: np.ndarray = None          # the ranks' boxes (ranks, dim) [m]
+    hi: np.ndarray = None
+    send_index: np.ndarray = None  # own particles sent as halo, grouped by rank
+    send_counts: np.ndarray = None
+    recv_counts: np.ndarray = None
+    index_holders: list = field(default_factory=list)   # stages whose `index` follows
+    migrations: int = 0            # particles that changed rank, over the run
+    repartitions: int = 0
+    halo_bytes: int = 0            # sent by this rank per exchange of all fields
+    phase = "neighbours"
+    reads = ("x", "h", "rebuild")
+    writes = ("halo",)
+    checkpoint_skip = ("ranks",)
+
+    def describe(self):
+        ranks = getattr(self, "ranks", None)
+        size = f"{ranks.size} " if ranks is not None else ""
+        return (f"SpreadOverRanks: particles owned by {size}ranks (RCB by pair "
+                f"count, rebalanced beyond {self.imbalance_limit:g} x the mean), halo "
+                f"kappa h + skin")
+
+    def distribute(self, ps, ranks, index_holders=()):
+        """Keep this rank's share of the whole set of particles ps (every rank holds the
+        same one): the first boxes by particle count. index_holders: stages whose `index`
+        (particle slots) must follow the particles as they move; returns nothing."""
+        self.ranks = ranks
+        self.index_holders = list(index_holders)
+        for k, st in enumerate(self.index_holders):
+            tag = np.zeros(ps.n_real, dtype=bool)
+            tag[st.index] = True
+            ps.extra[f"member_{k}"] = tag
+        self.lo, self.hi = rcb_boxes(ps.x[: ps.n_real], np.ones(ps.n_real), ranks.size)
+        mine = np.flatnonzero(owners(ps.x[: ps.n_real], self.lo, self.hi) == ranks.rank)
+        ps.keep_and_add(mine, None)
+        self._reindex(ps)
+
+    def _reindex(self, ps):
+        for k, st in enumerate(self.index_holders):
+            st.index = np.flatnonzero(ps.extra[f"member_{k}"]).astype(np.int64)
+
+    def __call__(self, ctx):
+        ps = ctx.particles
+        rebuild = bool(self.ranks.max(float(ctx.rebuild_neighbours)))
+        if rebuild and not ctx.rebuild_neighbours and "x_at_build" in ps.extra:
+            # another rank's particles moved past the skin: the list is built anew here too
+            ps.extra["x_at_build"] = ps.x[: ps.n_real].copy()
+            ps.extra["h_at_build"] = ps.h[: ps.n_real].copy()
+        ctx.rebuild_neighbours = rebuild
+        if rebuild or self.send_index is None:
+            self._rebuild(ps)
+        self.exchange(ps, HALO_FIELDS)
+
+    # ------------------------------------------------------------ rebuild
+    def _rebuild(self, ps):
+        comm = self.ranks.comm
+        n = ps.n_real
+        rows = ps.nbr_start.shape[0] == n + 1 and ps.nbr_start[-1] > 0
+        pairs = np.diff(ps.nbr_start).astype(np.float64) if rows else np.ones(n)
+        loads = np.array(comm.allgather(float(pairs.sum())))
+        if loads.max() > self.imbalance_limit * loads.mean():
+            self._repartition(ps, pairs + 1.0)
+        self._migrate(ps)
+        self._halo_lists(ps)
+
+    def _repartition(self, ps, weight):
+        comm = self.ranks.comm
+        x = np.vstack(comm.allgather(ps.x[: ps.n_real]))
+        w = np.concatenate(comm.allgather(weight))
+        self.lo, self.hi = rcb_boxes(x, w, self.ranks.size)
+        self.repartitions += 1
+
+    def _migrate(self, ps):
+        comm, size = self.ranks.comm, self.ranks.size
+        before = comm.allreduce(_checksum(ps)[0]), self._global_checksum(ps)
+        dest = owners(ps.x[: ps.n_real], self.lo, self.hi)
+        leaving = np.flatnonzero(dest != self.ranks.rank)
+        leaving = leaving[np.argsort(dest[leaving], kind="stable")]
+        send_counts = np.bincount(dest[leaving], minlength=size).astype(np.int64)
+        recv_counts = np.array(comm.alltoall(list(send_counts)), dtype=np.int64)
+        moved = comm.allreduce(int(leaving.size))
+        if moved:
+            state = ps.state_of(leaving)
+            incoming = {}
+            for name, rows in state.items():
+                got = _alltoallv(comm, rows, send_counts, recv_counts)
+                dtype = rows.dtype
+                incoming[name] = got.astype(dtype).reshape((-1,) + rows.shape[1:])
+            keep = np.flatnonzero(dest == self.ranks.rank)
+            ps.keep_and_add(keep, incoming if recv_counts.sum() else None)
+            self._reindex(ps)
+            self.migrations += moved
+        after = comm.allreduce(_checksum(ps)[0]), self._global_checksum(ps)
+        if after != before:
+            raise RunUnstable(f"migration between ranks lost or duplicated particles: "
+                              f"(count, mass bits, ids) {before} before, {after} after")
+
+    def _global_checksum(self, ps):
+        _, bits, ids = _checksum(ps)
+        parts = self.ranks.comm.allgather((bits, ids))
+        return (sum(b for b, _ in parts) % (1 << 64), sum(i for _, i in parts))
+
+    def _halo_lists(self, ps):
+        comm, me, size = self.ranks.comm, self.ranks.rank, self.ranks.size
+        n = ps.n_real
+        h_max = self.ranks.max(float(ps.h[:n].max(initial=0.0)))
+        reach = self.support_ratio * h_max + self.skin
+        pts, src = mirror_images(ps.x[:n], reach, self.plane_point, self.plane_normal)
+        lists, counts = [], np.zeros(size, dtype=np.int64)
+        for r in range(size):
+            if r == me:
+                continue
+            near = np.unique(src[box_distance(pts, self.lo[r], self.hi[r]) < reach])
+            lists.append(near)
+            counts[r] = near.size
+        self.send_index = (np.concatenate(lists) if lists else np.zeros(0, np.int64)).astype(np.int64)
+        self.send_counts = counts
+        self.recv_counts = np.array(comm.alltoall(list(counts)), dtype=np.int64)
+        ps.n_ghost = 0
+        ps.n_halo = int(self.recv_counts.sum())
+        ps.ensure_capacity(n + ps.n_halo)
+        width = sum(int(np.prod(getattr(ps, f).shape[1:], dtype=np.int64)) for f in HALO_FIELDS)
+        self.halo_bytes = int(self.send_index.size) * width * 8
+
+    # ------------------------------------------------------------ exchange
+    def exchange(self, ps, names):
+        """Send the fields `names` of the own particles in the send lists; the halo slots
+        n_real.. n_real + n_halo - 1 receive the other ranks' (grouped by rank)."""
+        comm = self.ranks.comm
+        n = ps.n_real
+        parts = [getattr(ps, f)[self.send_index].reshape(self.send_index.size, -1) for f in names]
+        send = np.hstack(parts) if parts else np.zeros((0, 0))
+        got = _alltoallv(comm, send, self.send_counts, self.recv_counts).reshape(ps.n_halo, -1)
+        col = 0
+        for f in names:
+            arr = getattr(ps, f)
+            width = int(np.prod(arr.shape[1:], dtype=np.int64))
+            arr[n: n + ps.n_halo] = got[:, col: col + width].reshape((ps.n_halo,) + arr.shape[1:])
+            col += width
+
+
+class HaloRefresh(Stage):
+    """The halo takes the other ranks' new values of `names` (changed by a stage of this
+    step) before a stage that reads them of its neighbours; the mirror ghosts of halo
+    particles follow. Inserted by the plan of distributed particles, in that stage's phase
+    (the class's phase and reads are those of one instance; each sets its own)."""
+    phase = "state"
+    reads = ("halo",)
+    writes = ("halo",)
+
+    def __init__(self, spread, names, phase):
+        self.spread = spread
+        self.names = tuple(names)
+        self.phase = phase
+        self.reads = self.names + ("halo",)
+
+    def describe(self):
+        return f"HaloRefresh: {', '.join(self.names)} of the other ranks' particles"
+
+    def __call__(self, ctx):
+        ps = ctx.particles
+        self.spread.exchange(ps, self.names)
+        if ps.n_ghost:
+            from .stages import refresh_ghosts
+            refresh_ghosts(ps, ctx.gravity)
+            if "v_pred" in self.names:
+                boundaries.mirror_vector_to_ghosts(ps.n_sources, ps.n_ghost, ps.ghost_source,
+                                                   ps.ghost_velocity_map, ps.v_pred[: ps.n_total])

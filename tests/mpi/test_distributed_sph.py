@@ -1,0 +1,177 @@
+"""SPH spread over MPI ranks (issue 14, sph/halo.py): the SPH-only scenes under
+`mpirun -n 2` and `mpirun --oversubscribe -n 3` equal the serial run.
+
+Reference: the serial run of the same scene in this process. The distributed run evaluates
+the same pairs, a pair across two ranks once on each for its own particle, and takes the
+same steps (the CFL step's largest speed and the Verlet skin's decision are the ranks'
+together); only the order of sums differs. So every history column agrees to 1e-9 of its
+scale (energies: the largest |total energy| or kinetic energy; momentum and impulse: the
+largest sum of m |v| the budget sees, M times the largest speed), the particle files hold
+the same particles (same ids, same fields to 1e-9), and no particle is lost or duplicated
+as particles cross ranks (SpreadOverRanks checks count, mass bits and ids at every
+migration; here the files are checked too)."""
+import csv
+import json
+import shutil
+import subprocess
+import sys
+
+import meshio
+import numpy as np
+import pytest
+
+from tests.conftest import ROOT
+
+pytestmark = [pytest.mark.mpi,
+              pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")]
+
+#: scene, steps: each long enough for particles to cross ranks (counted below)
+CASES = [("column_collapse", 1500), ("soil_column", 600), ("elastic_rings", 700)]
+
+
+def run(scene, steps, outdir, env, ranks=1):
+    cmd = [sys.executable, "-m", "coupling", "run", f"scenes/{scene}.toml", "-o", str(outdir),
+           "--max-steps", str(steps), "--quiet"]
+    if ranks > 1:
+        cmd = ["mpirun", "--oversubscribe", "-n", str(ranks)] + cmd
+    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r
+
+
+def history(path):
+    rows = list(csv.DictReader(open(path)))
+    return {k: np.array([float(row[k]) for row in rows]) for k in rows[0]}
+
+
+def scales(h, mass, size, gravity):
+    """Each column's scale (module docstring); a body at rest (the soil column) moves at
+    round-off, so its scales are those of its weight: energy at least M |g| L, momentum
+    M sqrt(|g| L), velocity sqrt(|g| L) and displacement L (L the particles' box)."""
+    energy = max(np.abs(h["total_energy"]).max(), np.abs(h["kinetic_energy"]).max(),
+                 np.abs(h["internal_energy"]).max(), mass * gravity * size)
+    speed = max(np.sqrt(2.0 * h["kinetic_energy"].max() / mass), np.sqrt(gravity * size))
+    out = {}
+    for k, col in h.items():
+        if k.startswith(("momentum", "impulse")):
+            out[k] = max(mass * speed, np.abs(col).max())
+        elif k.endswith("energy") or k in ("external_work", "energy_balance"):
+            out[k] = energy
+        elif "_v" in k:
+            out[k] = max(speed, np.abs(col).max())
+        elif "_u" in k:
+            out[k] = max(size, np.abs(col).max())
+        else:
+            out[k] = max(np.abs(col).max(), 1e-300)
+    return out
+
+
+def scene_scales(scene):
+    """(total mass [kg], the particles' box's largest side [m], |g| [m/s^2])."""
+    from coupling.build import build_simulation
+    from coupling.scene import load_scene
+    sim = build_simulation(load_scene(str(ROOT / f"scenes/{scene}.toml"), []))
+    lo, hi = sim.domain
+    return sim.total_mass, float(np.max(hi - lo)), float(np.linalg.norm(sim.ctx.gravity))
+
+
+def last_particles(outdir):
+    files = sorted((outdir / "particles").glob("particles_*.vtu"))
+    return meshio.read(files[-1])
+
+
+@pytest.mark.parametrize("scene,steps", CASES)
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_sph_scene_on_ranks_equals_serial(scene, steps, ranks, tmp_path, mpi_env):
+    serial, spread = tmp_path / "serial", tmp_path / "spread"
+    run(scene, steps, serial, mpi_env)
+    run(scene, steps, spread, mpi_env, ranks)
+    a, b = history(serial / "history.csv"), history(spread / "history.csv")
+    assert a.keys() == b.keys() and a["time"].size == b["time"].size > 2
+    assert np.array_equal(a["step"], b["step"])
+    mass, size, gravity = scene_scales(scene)
+    sc = scales(a, mass, size, gravity)
+    worst = {k: float(np.abs(a[k] - b[k]).max() / sc[k]) for k in a}
+    assert max(worst.values()) < 1e-9, sorted(worst.items(), key=lambda kv: -kv[1])[:4]
+    summary = json.loads((spread / "summary.json").read_text())
+    assert summary["ranks"] == ranks
+    assert "SpreadOverRanks" in summary["stages"]
+    assert summary["particles"] == json.loads((serial / "summary.json").read_text())["particles"]
+    # the particle files: the same particles in the same order (by id), the same fields
+    pa, pb = last_particles(serial), last_particles(spread)
+    assert np.array_equal(pa.point_data["id"], pb.point_data["id"])
+    assert np.array_equal(np.sort(pb.point_data["id"]), np.arange(summary["particles"]))
+    size = np.ptp(pa.points, axis=0).max()
+    assert np.abs(pa.points - pb.points).max() < 1e-9 * size
+    # floors as the history's (scales): a speed sqrt(|g| L), a specific energy |g| L
+    floor = {"velocity": np.sqrt(gravity * size), "internal_energy": gravity * size}
+    for name in ("velocity", "density", "pressure", "internal_energy"):
+        scale = max(np.abs(pa.point_data[name]).max(), floor.get(name, 0.0), 1e-300)
+        assert np.abs(pa.point_data[name] - pb.point_data[name]).max() < 1e-9 * scale, name
+    assert summary["distributed"]["owned"] and sum(summary["distributed"]["owned"]) == \
+        summary["particles"]
+
+
+def test_particles_cross_ranks_with_their_id_and_state(mpi_env):
+    """In process under mpirun -n 2 (tests/mpi/distributed_probe.py): particles move
+    between ranks during the column collapse, each keeps its id and its whole state (the
+    gathered state equals the serial run's particle by particle, by id), none is lost or
+    duplicated, and the ranks' pair counts stay within the rebalancing limit."""
+    cmd = ["mpirun", "-n", "2", sys.executable, str(ROOT / "tests/mpi/distributed_probe.py")]
+    r = subprocess.run(cmd, cwd=ROOT, env=mpi_env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    assert "probe ok" in r.stdout, r.stdout
+
+
+def test_more_ranks_than_particles_is_refused_in_one_line(tmp_path, mpi_env):
+    """A rank count the particles cannot carry: exit 2, one line from rank 0, nothing
+    written (issue 14, bad input)."""
+    out = tmp_path / "out"
+    cmd = ["mpirun", "--oversubscribe", "-n", "3", sys.executable, "-m", "coupling", "run",
+           "scenes/soil_column.toml", "-o", str(out), "--set", "bodies.0.max=[0.1, 1.0]",
+           "--quiet"]
+    r = subprocess.run(cmd, cwd=ROOT, env=mpi_env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("crater:")]
+    assert len(lines) == 1 and "ranks" in lines[0], r.stderr
+    assert not out.exists()
+
+
+def test_killed_spread_run_resumes_to_the_same_history(tmp_path, mpi_env):
+    """Checkpoints hold on ranks (issue 14 asks it of issue 13's): each rank saves its own
+    particles, boxes and halo lists; the column collapse killed with SIGKILL after a
+    checkpoint and resumed under mpirun -n 2 gives the uninterrupted run's history to 1e-12
+    of each column's scale (reference: that run; measured: bitwise)."""
+    import os
+    import signal
+    import time
+    args = ["scenes/column_collapse.toml", "--set", "run.end_time=0.1", "--set",
+            "run.checkpoint_every=300", "--quiet"]
+
+    def mpirun(extra):
+        return ["mpirun", "-n", "2", sys.executable, "-m", "coupling", "run", *extra]
+
+    full, killed = tmp_path / "full", tmp_path / "killed"
+    r = subprocess.run(mpirun(args + ["-o", str(full)]), cwd=ROOT, env=mpi_env,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    proc = subprocess.Popen(mpirun(args + ["-o", str(killed)]), cwd=ROOT, env=mpi_env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    marker = killed / "checkpoints" / "step_000000300.rank1.npz"
+    t_end = time.monotonic() + 300
+    while not marker.exists():
+        assert proc.poll() is None, "the run ended before its first checkpoint"
+        assert time.monotonic() < t_end, "no checkpoint in time"
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    r = subprocess.run(mpirun(["--resume", str(killed), "--quiet"]), cwd=ROOT, env=mpi_env,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "resuming at step" in r.stderr
+    a, b = history(full / "history.csv"), history(killed / "history.csv")
+    assert a.keys() == b.keys() and a["time"].size == b["time"].size > 3
+    for k in a:
+        scale = max(np.abs(a[k]).max(), 1e-300)
+        assert np.abs(a[k] - b[k]).max() <= 1e-12 * scale, k
