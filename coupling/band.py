@@ -85,7 +85,9 @@ class TransitionBand:
 
     Under MPI every rank holds all the particles (the SPH side is the same on every rank)
     and interpolates the band particles in the cells it owns (``held``); their positions and
-    velocities are then summed over the ranks, so that every rank has them all."""
+    velocities are then summed over the ranks, so that every rank has them all. With the
+    particles spread over ranks (coupling/distributed.py, localise_band) a rank holds its
+    own band particles only, those of its cells, and the sum is not needed."""
 
     def __init__(self, ps, far_field, alpha, gravity, index):
         """ps: Particles, their stress weights already set (couple_far_field sets them);
@@ -117,9 +119,8 @@ class TransitionBand:
         # the share of each particle's weight that is not in the far field's own gravity
         share = ps.require("gravity_share", (), fill=1.0)
         share[self.index] = 1.0 - self.alpha
-        self._mine = self.index[self.held]
         self._alpha_held = self.alpha[self.held]
-        extra = ((1.0 - self._alpha_held) * ps.m[self._mine])[:, None] * self.weights
+        extra = ((1.0 - self._alpha_held) * ps.m[self.mine])[:, None] * self.weights
         far_field.add_lumped_mass(nodes.ravel(), extra.ravel())
         self.far_field = far_field
         dim = ps.dim
@@ -130,7 +131,16 @@ class TransitionBand:
         self._kinematics = np.zeros((self.index.size, 2 * dim))
         self._v_previous = ps.v[self.index].copy()
         self.on_mesh = None       # BandOnMesh, set by couple_far_field
+        # particles spread over ranks (coupling/distributed.py): each rank has its own band
+        # particles only, those it holds, and moves them itself
+        self.spread = False
         self.geostatic = None     # the coupled geostatic start's CoupledGeostaticEquilibrium
+
+    @property
+    def mine(self):
+        """(held,) the slots of the band particles this rank's cells hold (index follows
+        the particles when they are spread over ranks)."""
+        return self.index[self.held]
 
 
 @dataclass
@@ -150,7 +160,7 @@ class BandForcesToFarField(Stage):
         b, ps = self.band, ctx.particles
         if ctx.step == 0:   # the velocities the run starts from (BandKinematics needs them)
             b._v_previous[:] = ps.v[b.index]
-        band_nodal_forces(b._mine, b._alpha_held, ps.m, ps.dv_dt, b.gravity, b.rows, b.weights,
+        band_nodal_forces(b.mine, b._alpha_held, ps.m, ps.dv_dt, b.gravity, b.rows, b.weights,
                           b._nodal)
         b.far_field.add_nodal_forces(b.touched, b._nodal)
 
@@ -178,13 +188,13 @@ class BandKinematics(Stage):
         # a subcycled far field's displacement is behind t^{n+1} (FarFieldStep), by 0 else
         interpolate_band_kinematics(b._u_nodal, b._v_nodal, b.rows, b.weights, b.held,
                                     ctx.time + ctx.dt - ff.time, kin)
-        if ff.comm.size > 1:   # each particle is held by one rank, zeros elsewhere
+        if ff.comm.size > 1 and not b.spread:   # each is held by one rank, zeros elsewhere
             ff.comm.Allreduce(MPI.IN_PLACE, kin, op=MPI.SUM)
         # their acceleration is the far field's, not their own SPH force over their mass:
         # the next step's predicted velocity (PredictVelocity) must use it
         move_band_particles(b.index, b.reference, kin, ctx.dt_kick, ps.x, ps.v, ps.dv_dt,
                             b._v_previous)
-        if ff.comm.size > 1:
+        if ff.comm.size > 1 and not b.spread:
             kin[:] = 0.0
 
 

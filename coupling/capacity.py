@@ -54,7 +54,7 @@ def available_memory():
 def ranks_on_this_machine():
     """How many ranks of this MPI job share this machine's memory (1 in serial): Open MPI's
     OMPI_COMM_WORLD_LOCAL_SIZE. Where every rank holds all the particles (a scene with a
-    far field or a pounder, coupling/distributed.py), they need that many times one rank's
+    far field, coupling/distributed.py), they need that many times one rank's
     memory. Not a collective: a scene is validated on rank 0 alone too (the section plot
     reads scene.json)."""
     return _ranks("OMPI_COMM_WORLD_LOCAL_SIZE")
@@ -75,7 +75,7 @@ def _ranks(variable):
 def spreads_particles(scene):
     """Whether the scene's particles may be spread over ranks (coupling/distributed.py's
     not_covered decides after the build; this is its part that the scene alone shows)."""
-    return scene.far_field is None and scene.impactor is None
+    return scene.far_field is None
 
 
 #: The fewest particles a rank may own when they are spread: a rank's box narrower than a

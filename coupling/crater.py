@@ -15,34 +15,55 @@ pounder (the run then stops, coupling/guards.py PounderWatch).
 """
 import numpy as np
 
+from core.stages import OneRank
+
 
 class CraterDiagnostics:
+    """With the particles spread over ranks (coupling/distributed.py), `index` (the surface
+    particles' slots on this rank) follows them, the depth is the ranks' together and the
+    profile's positions are gathered (gather_surface) before it is written."""
+
+    #: the ranks are this process's (coupling/checkpoint.py)
+    checkpoint_skip = ("ranks",)
+
     def __init__(self, ps, spacing, ground, pounder=None):
         """ps: Particles; spacing, ground [m]; pounder: the impactor.Pounder, or None."""
         self.ground = ground
         self.spacing = spacing
         self.pounder = pounder
-        self.surface = np.flatnonzero(ps.x[: ps.n_real, -1] > ground - spacing).astype(np.int64)
+        self.ranks = OneRank()
+        self.index = np.flatnonzero(ps.x[: ps.n_real, -1] > ground - spacing).astype(np.int64)
         # the surface particles' positions at the last output where they were finite: the
         # profile an unstable run writes (coupling/outputs.py)
-        self.last_good = ps.x[self.surface].copy()
+        self.last_good = ps.x[self.index].copy()
         self.last_good_time = 0.0
 
     def depth(self, x_surface):
-        """The crater depth [m] of the surface positions (k, dim) (module docstring)."""
-        depth = max(0.0, float(self.ground - (x_surface[:, -1].min() + 0.5 * self.spacing)))
+        """The crater depth [m] of the surface positions (k, dim) (module docstring), the
+        lowest of every rank's."""
+        lowest = self.ranks.min(float(x_surface[:, -1].min(initial=np.inf)))
+        depth = max(0.0, float(self.ground - (lowest + 0.5 * self.spacing)))
         if self.pounder is not None:
             p = self.pounder
             depth = max(depth, self.ground - p.z_bottom - p.contact_radius)
         return depth
 
     def record(self, ctx, row):
-        x = ctx.particles.x[self.surface]
-        if not np.isfinite(x).all():   # NaN for the loop's check of the row, not max()'s 0
+        x = ctx.particles.x[self.index]
+        finite = bool(np.isfinite(x).all())
+        if self.ranks.size > 1:
+            finite = self.ranks.min(float(finite)) > 0.0
+        if not finite:   # NaN for the loop's check of the row, not max()'s 0
             row["crater_depth"] = float("nan")
             return
         self.last_good, self.last_good_time = x.copy(), ctx.time
         row["crater_depth"] = self.depth(x)
+
+    def gather_surface(self, comm):
+        """Gather every rank's last good surface positions on each (collective; the
+        profile of particles spread over ranks is then the whole surface's)."""
+        if self.ranks.size > 1:
+            self.last_good = np.vstack(comm.allgather(self.last_good))
 
     def profile(self):
         """Rows (r, z_surface, depth): the lowest surface particle in each radial bin, at

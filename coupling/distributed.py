@@ -1,6 +1,6 @@
 """The SPH near field spread over MPI ranks (sph/halo.py), for the scenes it covers.
 
-Under `mpirun -n N`, a scene without a far field whose stages all work on a rank's own
+Under `mpirun -n N`, a scene without a far field (with or without a pounder) whose stages all work on a rank's own
 particles and its halo gets them distributed: after the build (every rank builds the whole
 set) each rank keeps the particles of its box, the plan gains SpreadOverRanks at the head
 of the neighbours phase and a HaloRefresh before each stage that reads, of its neighbours,
@@ -8,8 +8,8 @@ a field that an earlier stage of the step has changed. The loop, the records and
 outputs reduce over the ranks (Simulation.ranks); particle files are gathered on rank 0 in
 the order of the particles' ids, the same files as a serial run writes.
 
-Other scenes (a far field, a pounder, the stages listed in `not_covered`) keep today's
-scheme under MPI: every rank holds all the particles and the far field is partitioned.
+Other scenes (a far field, the stages listed in `not_covered`) keep today's scheme under
+MPI: every rank holds all the particles and the far field is partitioned.
 """
 from collections.abc import Mapping
 from types import SimpleNamespace
@@ -20,6 +20,9 @@ from core.fields import field_kind
 from sph import stages as sph_stages
 from sph.halo import HALO_FIELDS, HaloRefresh, Ranks, SpreadOverRanks
 
+from .band import BandForcesToFarField, BandKinematics
+from .far_field import FarFieldStep, FarFieldTimeStep
+from .impactor import PounderContact, PounderMotion
 from .plan import Plan
 
 #: the stages whose work is the rank's own rows with halo columns (and reductions they
@@ -30,7 +33,8 @@ COVERED = (sph_stages.VerletSkin, sph_stages.MirrorGhosts, sph_stages.NeighbourS
            sph_stages.ElasticStress, sph_stages.TaitPressure, sph_stages.SoilAndFoamStress,
            sph_stages.RefreshGhosts, sph_stages.CflTimeStep, sph_stages.PredictVelocity,
            sph_stages.MomentumAndEnergy, sph_stages.Gravity, sph_stages.LennardJonesWalls,
-           sph_stages.LeapFrog, sph_stages.PrescribedVelocity)
+           sph_stages.LeapFrog, sph_stages.PrescribedVelocity, PounderContact, PounderMotion,
+           BandForcesToFarField, BandKinematics, FarFieldStep, FarFieldTimeStep)
 
 
 def _covered_names():
@@ -44,10 +48,8 @@ def not_covered(sim):
     covered = _covered_names()
     if sim.particles is None:
         return "no particles"
-    if sim.far_field is not None:
-        return "a far field (the transition band is not distributed yet)"
-    if sim.crater is not None or sim.watchers:
-        return "a pounder (its contact and crater diagnostics are not distributed yet)"
+    if sim.far_field is not None and _band(sim) is None:
+        return "a far field without particles in it"
     others = sorted({st.name for st in sim.plan.stages if not isinstance(st, covered)})
     if others:
         return "the stages " + ", ".join(others)
@@ -64,9 +66,26 @@ def spread_over_ranks(sim, comm, report=None):
     ranks = Ranks(comm)
     spread = SpreadOverRanks(SUPPORT_RATIO[_kernel(scene)], _skin(scene), points, normals)
     holders = [st for st in sim.plan.stages if isinstance(getattr(st, "index", None), np.ndarray)]
+    if sim.crater is not None:
+        holders.append(sim.crater)
+        sim.crater.ranks = ranks
+    band = _band(sim)
+    pinned = here = None
+    if band is not None:
+        # a band particle belongs to the rank that holds its far-field cell, for good
+        holders.append(band)
+        n = ps.n_real
+        pinned = ~ps.free[:n]
+        here = np.zeros(n, dtype=bool)
+        here[band.index[band.held]] = True
+        before = band.index.copy()
+    if sim.near_field is not None:
+        sim.near_field.ranks = ranks
     codes = {name: int(ps_material_code(sim, name)) for name in sim.index}
-    spread.distribute(ps, ranks, holders)
+    spread.distribute(ps, ranks, holders, pinned, here)
     sim.index = MaterialIndex(ps, codes)
+    if band is not None:
+        localise_band(band, before)
     sim.plan = distributed_plan(sim.plan, spread)
     sim.pre, sim.post = sim.plan.before_step_size(), sim.plan.after_step_size()
     sim.stage_seconds = {st.name: 0.0 for st in sim.plan.stages}
@@ -77,6 +96,33 @@ def spread_over_ranks(sim, comm, report=None):
         counts = comm.gather(ps.n_real, root=0)
         if comm.rank == 0:
             report(f"build: particles spread over {comm.size} ranks ({', '.join(f'{c:,}' for c in counts)})")
+
+
+def _band(sim):
+    from .band import BandForcesToFarField
+    st = sim.plan.first(BandForcesToFarField)
+    return st.band if st is not None else None
+
+
+def localise_band(band, former_index):
+    """The TransitionBand of this rank's band particles only (those whose far-field cell it
+    holds, now its own): its per-particle tables in the order of their slots (band.index,
+    which the spread has already set, ascending). former_index: band.index before the
+    particles spread (every band particle, in the tables' order)."""
+    held = band.held
+    order = np.argsort(former_index[held], kind="stable")
+    if order.size != band.index.size:
+        raise AssertionError("the band particles this rank holds are not the ones it owns")
+    pick = held[order]
+    band.alpha = band.alpha[pick]
+    band.reference = band.reference[pick]
+    band._v_previous = band._v_previous[pick]
+    band.weights = np.ascontiguousarray(band.weights[order])
+    band.rows = np.ascontiguousarray(band.rows[order])
+    band._alpha_held = band.alpha.copy()
+    band.held = np.arange(order.size, dtype=np.int64)
+    band._kinematics = np.zeros((order.size, band._kinematics.shape[1]))
+    band.spread = True
 
 
 def ps_material_code(sim, name):

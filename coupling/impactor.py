@@ -148,10 +148,13 @@ class PounderContact(Stage):
         depth = ps.require("contact_depth")
         add_cone_contact(ps.x, n, p.z_bottom, p.bottom_radius, p.top_radius, p.height,
                          self.contact_radius, self.stiffness, ps.m, ps.dv_dt, force, energy, depth)
-        p.max_depth = max(p.max_depth, float(depth.max()))
-        total = force.sum(axis=0)
-        p.force = -float(total[-1])
-        p.contact_energy = float(energy.sum())
+        # the force, energy and depth of every rank's particles (core.stages.OneRank)
+        local = np.concatenate([force.sum(axis=0), [energy.sum()]])
+        total = ctx.ranks.sum(local) if ctx.ranks.size > 1 else local
+        p.max_depth = max(p.max_depth, ctx.ranks.max(float(depth.max(initial=0.0))))
+        p.force = -float(total[ps.dim - 1])
+        p.contact_energy = float(total[ps.dim])
+        total = total[: ps.dim]
         # the guide takes the lateral reaction: an external impulse on the whole system
         lateral = np.zeros(3)
         lateral[: ps.dim - 1] = total[:-1]

@@ -19,6 +19,7 @@ a kernel support rounded up to whole spacings) of the near field's edge.
 import numpy as np
 
 from core.errors import RunUnstable
+from core.stages import OneRank
 
 #: The share of the near field's energy gain within its outer zone above which the near
 #: field is too small. Measured on scenes/dr_crater.toml (far field 6 m radius): a near
@@ -34,28 +35,39 @@ class NearFieldWatch:
     ps: Particles; distance: fn(points (k, dim)) -> (k,) [m], negative inside the near
     field (band.near_field_distance); zone [m]; spacing [m]."""
 
+    #: the ranks are this process's (coupling/checkpoint.py)
+    checkpoint_skip = ("ranks",)
+
     def __init__(self, ps, distance, zone, spacing):
         n = ps.n_real
         self.distance, self.spacing = distance, spacing
+        self.ranks = OneRank()   # the ranks the particles are spread over (distributed.py)
         d0 = distance(ps.x[:n])
-        self.free = np.flatnonzero(ps.free[:n]).astype(np.int64)
-        # the faceted mesh hole leaves a few free particles just beyond the edge
-        self.allowed = np.maximum(d0[self.free], 0.0) + spacing
-        self.inner = self.free[d0[self.free] <= 0.0]
-        self.edge = d0[self.inner] > -zone
-        self.e0 = ps.e[self.inner].copy()
+        free = ps.free[:n]
+        # per particle, so that they travel with it between ranks (Particles.state_of):
+        # how far beyond the edge a free particle may go (the faceted mesh hole leaves a
+        # few just beyond it; inf for the band's), the free particles inside the near
+        # field, those of them in its edge zone, and their energy at the start
+        ps.extra["near_field_allowed"] = np.where(free, np.maximum(d0, 0.0) + spacing, np.inf)
+        inner = free & (d0 <= 0.0)
+        ps.extra["near_field_inner"] = inner
+        ps.extra["near_field_edge"] = inner & (d0 > -zone)
+        ps.extra["near_field_e0"] = ps.e[:n].copy()
         # a gain below this is round-off of a soil at rest (the coupled geostatic start is
         # an equilibrium to 1e-8 g): its share would be a ratio of round-off [J]
         g = 9.81
-        self.floor = 1e-9 * float(ps.m[self.inner].sum()) * g * spacing
+        self.floor = 1e-9 * float(ps.m[:n][inner].sum()) * g * spacing
         self.share = 0.0
 
     def record(self, ctx, row):
         ps = ctx.particles
+        n = ps.n_real
         self._check_left_behind(ps, ctx)
-        gain = ps.m[self.inner] * (ps.e[self.inner] - self.e0)
-        total = float(gain.sum())
-        self.share = float(gain[self.edge].sum()) / total if total > self.floor else 0.0
+        inner = np.flatnonzero(ps.extra["near_field_inner"])
+        gain = ps.m[inner] * (ps.e[inner] - ps.extra["near_field_e0"][inner])
+        sums = np.array([float(gain.sum()), float(gain[ps.extra["near_field_edge"][:n][inner]].sum())])
+        total, edge = self.ranks.sum(sums) if self.ranks.size > 1 else sums
+        self.share = float(edge) / float(total) if total > self.floor else 0.0
         row["near_field_edge_share"] = self.share
 
     def check(self, ctx):
@@ -64,16 +76,18 @@ class NearFieldWatch:
         self._check_left_behind(ctx.particles, ctx)
 
     def _check_left_behind(self, ps, ctx):
-        d = self.distance(ps.x[self.free])
-        out = np.flatnonzero(d > self.allowed)
+        free = np.flatnonzero(ps.free[: ps.n_real])
+        d = self.distance(ps.x[free])
+        allowed = ps.extra["near_field_allowed"][free]
+        out = np.flatnonzero(d > allowed)
         if out.size:
-            k = out[np.argmax(d[out] - self.allowed[out])]
-            i = int(self.free[k])
+            k = out[np.argmax(d[out] - allowed[out])]
+            i = int(free[k])
             where = ", ".join(f"{c:.4g}" for c in ps.x[i])
             raise RunUnstable(
-                f"step {ctx.step}, t = {ctx.time:.6g} s: particle {i} of the free SPH soil is "
-                f"{d[k]:.3g} m beyond the near field's edge, at ({where}) m: the free region is "
-                "left behind; grow far_field.near_field_radius / near_field_depth")
+                f"step {ctx.step}, t = {ctx.time:.6g} s: particle {int(ps.pid[i])} of the free "
+                f"SPH soil is {d[k]:.3g} m beyond the near field's edge, at ({where}) m: the "
+                "free region is left behind; grow far_field.near_field_radius / near_field_depth")
 
     def warning(self):
         """The sentence for the summary and the console, or None."""

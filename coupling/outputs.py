@@ -210,6 +210,8 @@ class OutputWriter:
         view = gathered_particles(sim) if sim.particles is not None else None   # collective
         thrown = sim.thrown()   # collective
         spread = distribution_summary(sim)   # collective
+        if sim.crater is not None:
+            sim.crater.gather_surface(sim.comm)   # collective when spread
         if not self.root:
             return None
         self._close_history()

@@ -6,8 +6,10 @@
   Each rank owns the particles inside its box; the boxes tile space (the outer ones reach
   to infinity), a cut lies half way between two lattice coordinates.
 - Halo: each rank holds, after its own particles, copies of the other ranks' particles
-  that lie (or whose mirror images lie) within a pair support plus the Verlet skin of its
-  box, kappa h_max + skin. They are columns of the neighbour lists, never rows: a pair with
+  that lie (or whose mirror images lie) within a pair support plus the Verlet skin,
+  kappa h_max + skin, of one of its own: found by cubes of that side (a rank sends a
+  particle to each rank that owns a particle in the particle's cube or one of the 3^dim
+  around it). They are columns of the neighbour lists, never rows: a pair with
   a halo particle is evaluated by each of its two ranks for its own particle (the rates'
   one-sided columns, sph/rates.py), so the two halves are equal and opposite to round-off.
   Mirror ghosts are made on each rank from its own particles and its halo.
@@ -130,10 +132,29 @@ def owners(x, lo, hi):
     return out
 
 
-def box_distance(x, lo, hi):
-    """(n,) the distance [m] from each point of x (n, dim) to the box lo <= x < hi."""
-    gap = np.maximum(np.maximum(lo - x, x - hi), 0.0)
-    return np.sqrt(np.sum(gap * gap, axis=1))
+#: voxel coordinates are offset by this many cubes so that a key is a non-negative integer
+_VOXEL_OFFSET = 1 << 20
+
+
+def _keys(cells):
+    key = np.zeros(cells.shape[0], dtype=np.int64)
+    for d in range(cells.shape[1]):
+        key = (key << 21) | np.clip(cells[:, d] + _VOXEL_OFFSET, 0, (1 << 21) - 1)
+    return key
+
+
+def voxel_keys(x, side):
+    """(n,) int64: the cube of side `side` [m] that holds each point of x (n, dim), as one
+    integer (21 bits a coordinate, points within 2^20 cubes of the origin)."""
+    return _keys(np.floor(x / side).astype(np.int64))
+
+
+def neighbour_voxel_keys(x, side):
+    """(n, 3^dim) the keys (voxel_keys) of each point's cube and the cubes around it."""
+    dim = x.shape[1]
+    cells = np.floor(x / side).astype(np.int64)
+    shifts = np.stack(np.meshgrid(*[np.array([-1, 0, 1])] * dim, indexing="ij"), -1).reshape(-1, dim)
+    return np.stack([_keys(cells + s) for s in shifts], axis=1)
 
 
 def mirror_images(x, reach, plane_point, plane_normal):
@@ -207,20 +228,30 @@ class SpreadOverRanks(Stage):
                 f"count, rebalanced beyond {self.imbalance_limit:g} x the mean), halo "
                 f"kappa h + skin")
 
-    def distribute(self, ps, ranks, index_holders=()):
+    def distribute(self, ps, ranks, index_holders=(), pinned=None, pinned_here=None):
         """Keep this rank's share of the whole set of particles ps (every rank holds the
-        same one): the first boxes by particle count. index_holders: stages whose `index`
-        (particle slots) must follow the particles as they move; returns nothing."""
+        same one): the first boxes by particle count. index_holders: objects whose `index`
+        (particle slots, ascending) must follow the particles as they move; pinned (n,)
+        bool: particles whose rank is not their box's but given (pinned_here (n,) bool:
+        those of this rank), e.g. a transition band's, owned with their far-field cell;
+        they never move. Returns the kept particles' former slots (ascending)."""
         self.ranks = ranks
         self.index_holders = list(index_holders)
+        n = ps.n_real
         for k, st in enumerate(self.index_holders):
-            tag = np.zeros(ps.n_real, dtype=bool)
+            tag = np.zeros(n, dtype=bool)
             tag[st.index] = True
             ps.extra[f"member_{k}"] = tag
-        self.lo, self.hi = rcb_boxes(ps.x[: ps.n_real], np.ones(ps.n_real), ranks.size)
-        mine = np.flatnonzero(owners(ps.x[: ps.n_real], self.lo, self.hi) == ranks.rank)
+        pinned = np.zeros(n, dtype=bool) if pinned is None else np.asarray(pinned, bool)
+        here = np.zeros(n, dtype=bool) if pinned_here is None else np.asarray(pinned_here, bool)
+        ps.extra["pinned"] = pinned.copy()
+        roams = ~pinned
+        self.lo, self.hi = rcb_boxes(ps.x[:n][roams], np.ones(int(roams.sum())), ranks.size)
+        box = owners(ps.x[:n], self.lo, self.hi) == ranks.rank
+        mine = np.flatnonzero((roams & box) | (pinned & here))
         ps.keep_and_add(mine, None)
         self._reindex(ps)
+        return mine
 
     def _reindex(self, ps):
         for k, st in enumerate(self.index_holders):
@@ -228,13 +259,15 @@ class SpreadOverRanks(Stage):
 
     def __call__(self, ctx):
         ps = ctx.particles
-        rebuild = bool(self.ranks.max(float(ctx.rebuild_neighbours)))
+        # the first step here builds everything (a list made before the particles spread,
+        # by the band's calibration, has lost its columns)
+        rebuild = bool(self.ranks.max(float(ctx.rebuild_neighbours))) or self.send_index is None
         if rebuild and not ctx.rebuild_neighbours and "x_at_build" in ps.extra:
             # another rank's particles moved past the skin: the list is built anew here too
             ps.extra["x_at_build"] = ps.x[: ps.n_real].copy()
             ps.extra["h_at_build"] = ps.h[: ps.n_real].copy()
         ctx.rebuild_neighbours = rebuild
-        if rebuild or self.send_index is None:
+        if rebuild:
             self._rebuild(ps)
         self.exchange(ps, HALO_FIELDS)
 
@@ -244,7 +277,9 @@ class SpreadOverRanks(Stage):
         n = ps.n_real
         rows = ps.nbr_start.shape[0] == n + 1 and ps.nbr_start[-1] > 0
         pairs = np.diff(ps.nbr_start).astype(np.float64) if rows else np.ones(n)
-        loads = np.array(comm.allgather(float(pairs.sum())))
+        # the boxes share out the particles that are not pinned (their pairs' work)
+        roams = ~ps.extra["pinned"]
+        loads = np.array(comm.allgather(float(pairs[roams].sum())))
         if loads.max() > self.imbalance_limit * loads.mean():
             self._repartition(ps, pairs + 1.0)
         self._migrate(ps)
@@ -252,8 +287,9 @@ class SpreadOverRanks(Stage):
 
     def _repartition(self, ps, weight):
         comm = self.ranks.comm
-        x = np.vstack(comm.allgather(ps.x[: ps.n_real]))
-        w = np.concatenate(comm.allgather(weight))
+        roams = ~ps.extra["pinned"]
+        x = np.vstack(comm.allgather(ps.x[: ps.n_real][roams]))
+        w = np.concatenate(comm.allgather(weight[roams]))
         self.lo, self.hi = rcb_boxes(x, w, self.ranks.size)
         self.repartitions += 1
 
@@ -261,6 +297,7 @@ class SpreadOverRanks(Stage):
         comm, size = self.ranks.comm, self.ranks.size
         before = comm.allreduce(_checksum(ps)[0]), self._global_checksum(ps)
         dest = owners(ps.x[: ps.n_real], self.lo, self.hi)
+        dest[ps.extra["pinned"]] = self.ranks.rank
         leaving = np.flatnonzero(dest != self.ranks.rank)
         leaving = leaving[np.argsort(dest[leaving], kind="stable")]
         send_counts = np.bincount(dest[leaving], minlength=size).astype(np.int64)
@@ -292,12 +329,18 @@ class SpreadOverRanks(Stage):
         n = ps.n_real
         h_max = self.ranks.max(float(ps.h[:n].max(initial=0.0)))
         reach = self.support_ratio * h_max + self.skin
+        # the cubes of side reach that hold each rank's particles: a particle within reach
+        # of one lies in the cube of its own or in one of the 3^dim around it
+        mine = np.unique(voxel_keys(ps.x[:n], reach))
+        occupied = comm.allgather(mine)
         pts, src = mirror_images(ps.x[:n], reach, self.plane_point, self.plane_normal)
+        around = neighbour_voxel_keys(pts, reach)        # (m, 3^dim)
         lists, counts = [], np.zeros(size, dtype=np.int64)
         for r in range(size):
             if r == me:
                 continue
-            near = np.unique(src[box_distance(pts, self.lo[r], self.hi[r]) < reach])
+            hit = np.isin(around, occupied[r]).any(axis=1)
+            near = np.unique(src[hit])
             lists.append(near)
             counts[r] = near.size
         self.send_index = (np.concatenate(lists) if lists else np.zeros(0, np.int64)).astype(np.int64)

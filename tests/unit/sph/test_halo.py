@@ -8,8 +8,8 @@ import pytest
 from coupling.distributed import distributed_plan
 from coupling.plan import build_plan
 from sph import stages
-from sph.halo import (HaloRefresh, SpreadOverRanks, box_distance, mirror_images, owners,
-                      rcb_boxes)
+from sph.halo import (HaloRefresh, SpreadOverRanks, mirror_images, neighbour_voxel_keys, owners,
+                      rcb_boxes, voxel_keys)
 from sph.particles import Particles
 
 
@@ -45,10 +45,17 @@ def test_rcb_follows_the_weight_and_not_the_order():
     assert np.array_equal(lo, lo2) and np.array_equal(hi, hi2)
 
 
-def test_box_distance():
-    lo, hi = np.array([0.0, 0.0]), np.array([1.0, np.inf])
-    x = np.array([[0.5, 5.0], [-3.0, 0.5], [4.0, -4.0]])
-    assert np.allclose(box_distance(x, lo, hi), [0.0, 3.0, 5.0])
+def test_neighbour_cubes_hold_every_point_within_reach():
+    """A point within `side` of another lies in its cube or one of the 3^dim around it."""
+    rng = np.random.default_rng(3)
+    x = rng.random((400, 3)) * 2.0 - 1.0
+    side = 0.3
+    own = voxel_keys(x, side)
+    around = neighbour_voxel_keys(x, side)
+    assert around.shape == (400, 27) and np.all(around[:, 13] == own)
+    d = np.linalg.norm(x[:, None] - x[None], axis=2)
+    i, j = np.nonzero(d < side)
+    assert all(own[b] in around[a] for a, b in zip(i, j))
 
 
 def test_mirror_images_are_those_the_ghosts_are_made_of():
