@@ -1,8 +1,8 @@
 """Strong scaling of the SPH spread over MPI ranks (sph/halo.py) on this machine; prints a
 table.
 
-    /usr/bin/python3 benchmarks/scaling.py [--scene scenes/soil_column.toml]
-        [--set sph.spacing=0.01 ...] [--steps 400]
+    .venv/bin/python benchmarks/scaling.py [--scene scenes/dr_crater.toml]
+        [--set sph.spacing=100 ...] [--steps 400]
 
 Runs the scene's first `--steps` steps three ways: 1 rank x 1 numba thread, 1 rank x 2
 threads, 2 ranks x 1 thread (mpirun), each through `crater run` (so the build and numba's
@@ -10,8 +10,8 @@ first compile are outside the stepping time: summary.json's stage seconds are su
 prints the stepping time of each, the speed-up over 1 x 1, the share of the halo
 (SpreadOverRanks and HaloRefresh) in a step, the bytes all ranks send per exchange of all
 halo fields and the halo's size against the particles a rank owns (its memory beyond 1/n).
-Only scenes without a far field or a pounder are spread (coupling/distributed.py): the
-coupled crater is not yet. Not a test.
+Every rank first builds the whole model, then keeps its own particles
+(coupling/distributed.py). Not a test.
 """
 from __future__ import annotations
 
@@ -46,11 +46,11 @@ def run(scene, sets, steps, ranks, threads):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scene", default="scenes/soil_column.toml")
+    ap.add_argument("--scene", default="scenes/dr_crater.toml")
     ap.add_argument("--set", action="append", default=None, dest="sets")
     ap.add_argument("--steps", type=int, default=400)
     args = ap.parse_args()
-    sets = args.sets if args.sets is not None else ["sph.spacing=0.01"]
+    sets = args.sets or []
     rows = []
     for ranks, threads in ((1, 1), (1, 2), (2, 1)):
         s = run(args.scene, sets, args.steps, ranks, threads)

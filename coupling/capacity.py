@@ -53,10 +53,10 @@ def available_memory():
 
 def ranks_on_this_machine():
     """How many ranks of this MPI job share this machine's memory (1 in serial): Open MPI's
-    OMPI_COMM_WORLD_LOCAL_SIZE. Where every rank holds all the particles (a scene with a
-    far field, coupling/distributed.py), they need that many times one rank's
-    memory. Not a collective: a scene is validated on rank 0 alone too (the section plot
-    reads scene.json)."""
+    OMPI_COMM_WORLD_LOCAL_SIZE. Every rank builds all the particles before it keeps its
+    own (coupling/distributed.py), so the build needs that many times one rank's memory.
+    Not a collective: a scene is validated on rank 0 alone too (the section plot reads
+    scene.json)."""
     return _ranks("OMPI_COMM_WORLD_LOCAL_SIZE")
 
 
@@ -72,31 +72,38 @@ def _ranks(variable):
         return 1
 
 
-def spreads_particles(scene):
-    """Whether the scene's particles may be spread over ranks (coupling/distributed.py's
-    not_covered decides after the build; this is its part that the scene alone shows)."""
-    return scene.far_field is None
-
-
 #: The fewest particles a rank may own when they are spread: a rank's box narrower than a
 #: few kernel supports would hold a halo larger than its own particles
 MIN_PARTICLES_PER_RANK = 100
+#: The fewest far-field nodes a rank may own (dolfinx's partition of fewer cells than ranks
+#: leaves ranks without a cell)
+MIN_NODES_PER_RANK = 50
 
 
 def check_rank_count(scene):
-    """Refuse a rank count that the particles cannot carry (issue 14, bad input): spread
-    over ranks, each must own at least MIN_PARTICLES_PER_RANK particles. Not a collective
-    (ranks_of_this_job)."""
+    """Refuse a rank count that the particles or the far field cannot carry (issue 14,
+    bad input): each rank must own at least MIN_PARTICLES_PER_RANK particles and
+    MIN_NODES_PER_RANK far-field nodes. Not a collective (ranks_of_this_job)."""
     ranks = ranks_of_this_job()
-    if ranks == 1 or not scene.bodies or not spreads_particles(scene):
+    if ranks == 1:
         return
-    dim, dx = scene.dimension, scene.sph.spacing
-    n = sum(estimate_body_particles(body, dim, dx)[0] for body in scene.bodies)
-    if n < MIN_PARTICLES_PER_RANK * ranks:
-        raise SceneError(
-            f"mpirun -n {ranks}: the bodies hold about {n:.0f} particles, fewer than the "
-            f"{MIN_PARTICLES_PER_RANK} each of {ranks} ranks must own; run on at most "
-            f"{max(1, int(n // MIN_PARTICLES_PER_RANK))} ranks, or give a finer sph.spacing")
+    dim = scene.dimension
+    if scene.bodies:
+        dx = scene.sph.spacing
+        n = sum(estimate_body_particles(body, dim, dx)[0] for body in scene.bodies)
+        if n < MIN_PARTICLES_PER_RANK * ranks:
+            raise SceneError(
+                f"mpirun -n {ranks}: the bodies hold about {n:.0f} particles, fewer than the "
+                f"{MIN_PARTICLES_PER_RANK} each of {ranks} ranks must own; run on at most "
+                f"{max(1, int(n // MIN_PARTICLES_PER_RANK))} ranks, or give a finer sph.spacing")
+    if scene.far_field is not None:
+        nodes = estimate_far_field_nodes(scene.far_field, dim)[0]
+        if nodes < MIN_NODES_PER_RANK * ranks:
+            raise SceneError(
+                f"mpirun -n {ranks}: the far field has about {nodes:.0f} nodes, fewer than "
+                f"the {MIN_NODES_PER_RANK} each of {ranks} ranks must own; run on at most "
+                f"{max(1, int(nodes // MIN_NODES_PER_RANK))} ranks, or give a finer "
+                "far_field.element_size")
 
 
 def _gb(n):
@@ -111,12 +118,13 @@ def check_particle_count(scene):
     n = sum(c[0] for c in counts)
     lattice = max((c[1] for c in counts), default=0.0)
     kind = "coupled" if scene.far_field is not None else "sph"
-    ranks = 1 if spreads_particles(scene) else ranks_on_this_machine()
+    # every rank builds all the particles before it keeps its own (coupling/distributed.py)
+    ranks = ranks_on_this_machine()
     need = ranks * max(n * BYTES_PER_PARTICLE[kind], lattice * dim * 8 * (dim + 2))
     have = available_memory()
     if not (n <= PARTICLE_LIMIT and need <= have):
         what = "a coupled run" if kind == "coupled" else "an SPH run"
-        each = (f" on each of the {ranks} ranks here (every rank holds all the particles)"
+        each = (f" on each of the {ranks} ranks here (every rank builds all the particles)"
                 if ranks > 1 else "")
         raise SceneError(
             f"sph.spacing: {dx:g} m would fill the bodies with about {n:.3g} particles, some "
@@ -131,14 +139,13 @@ def check_particle_count(scene):
 BYTES_PER_NODE = 20e3
 
 
-def check_far_field_size(ffs, dim):
-    """A generated mesh's node count must fit in memory (a crater radius of 1e6 m asked
-    gmsh for 1e13 nodes, a Lamb element_size of 1e-9 m aborted gmsh): the volume over the
-    largest element size to the power dim, plus the graded zone where h = h_in + g s grows
-    from the interface (or the loaded surface) to h_out, integral A ds / h^dim = A (h_in^(1 -
-    dim) - h_out^(1 - dim)) / ((dim - 1) g) over an interface of measure A; at most the
-    volume over h_in^dim. The shipped scenes: 3208 for lamb's 3342 nodes, 1441 for
-    dr_crater's 2325."""
+def estimate_far_field_nodes(ffs, dim):
+    """(nodes, the keys and size a refusal names, h_in, h_out) of a generated mesh: the
+    volume over the largest element size to the power dim, plus the graded zone where
+    h = h_in + g s grows from the interface (or the loaded surface) to h_out, integral
+    A ds / h^dim = A (h_in^(1 - dim) - h_out^(1 - dim)) / ((dim - 1) g) over an interface
+    of measure A; at most the volume over h_in^dim. The shipped scenes: 3208 for lamb's
+    3342 nodes, 1441 for dr_crater's 2325."""
     h_in, g = np.float64(ffs.element_size), ffs.size_growth   # an overflow: inf, refused
     outer = ffs.outer_size if ffs.outer_size is not None else 4.0 * h_in
     if ffs.mesh == "crater":
@@ -155,6 +162,14 @@ def check_far_field_size(ffs, dim):
     with np.errstate(over="ignore", divide="ignore"):
         graded = interface / ((dim - 1) * g) * (h_in ** (1 - dim) - np.float64(outer) ** (1 - dim))
         nodes = min(volume / h_in ** dim, volume / np.float64(outer) ** dim + graded)
+    return nodes, keys, size, h_in, outer
+
+
+def check_far_field_size(ffs, dim):
+    """Refuse a generated mesh whose node count (estimate_far_field_nodes) does not fit in
+    this machine's memory: a crater radius of 1e6 m asked gmsh for 1e13 nodes, a Lamb
+    element_size of 1e-9 m aborted gmsh."""
+    nodes, keys, size, h_in, outer = estimate_far_field_nodes(ffs, dim)
     have = available_memory()
     if not nodes * BYTES_PER_NODE <= have:
         raise SceneError(f"{keys}, far_field.element_size: a far field of {size} with elements "

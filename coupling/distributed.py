@@ -1,15 +1,16 @@
 """The SPH near field spread over MPI ranks (sph/halo.py), for the scenes it covers.
 
-Under `mpirun -n N`, a scene without a far field (with or without a pounder) whose stages all work on a rank's own
-particles and its halo gets them distributed: after the build (every rank builds the whole
-set) each rank keeps the particles of its box, the plan gains SpreadOverRanks at the head
+Under `mpirun -n N`, a scene whose stages all work on a rank's own particles and its halo
+gets them distributed: after the build (every rank builds the whole set) each rank keeps
+the free particles of its box and the transition band's particles in the far-field cells
+it holds (they move with the far field, so they stay), the plan gains SpreadOverRanks at the head
 of the neighbours phase and a HaloRefresh before each stage that reads, of its neighbours,
 a field that an earlier stage of the step has changed. The loop, the records and the
 outputs reduce over the ranks (Simulation.ranks); particle files are gathered on rank 0 in
 the order of the particles' ids, the same files as a serial run writes.
 
-Other scenes (a far field, the stages listed in `not_covered`) keep today's scheme under
-MPI: every rank holds all the particles and the far field is partitioned.
+Other scenes (the stages listed in `not_covered`) keep the former scheme under MPI: every
+rank holds all the particles (the far field is partitioned as always).
 """
 from collections.abc import Mapping
 from types import SimpleNamespace

@@ -142,6 +142,7 @@ def validate(scene):
     if scene.far_field is not None:
         _check_far_field(scene, positions)
     _check_receivers(scene, positions)
+    check_rank_count(scene)
 
 
 def _dimension(where, vector, dim, what="components"):
@@ -274,7 +275,6 @@ def _check_bodies(scene):
             raise SceneError(f"{where}.length: required for the cantilever_first_mode profile")
     if scene.bodies:
         check_particle_count(scene)
-        check_rank_count(scene)
     for b, body in enumerate(scene.bodies):
         x, _ = fill_body(body, dim, scene.sph.spacing)
         if len(x) == 0:

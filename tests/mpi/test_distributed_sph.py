@@ -1,5 +1,5 @@
-"""SPH spread over MPI ranks (issue 14, sph/halo.py): the SPH-only scenes under
-`mpirun -n 2` and `mpirun --oversubscribe -n 3` equal the serial run.
+"""SPH spread over MPI ranks (issue 14, sph/halo.py): the SPH-only scenes and the coupled
+crater under `mpirun -n 2` and `mpirun --oversubscribe -n 3` equal the serial run.
 
 Reference: the serial run of the same scene in this process. The distributed run evaluates
 the same pairs, a pair across two ranks once on each for its own particle, and takes the
@@ -29,9 +29,11 @@ pytestmark = [pytest.mark.mpi,
 CASES = [("column_collapse", 1500), ("soil_column", 600), ("elastic_rings", 700)]
 
 
-def run(scene, steps, outdir, env, ranks=1):
+def run(scene, steps, outdir, env, ranks=1, sets=()):
     cmd = [sys.executable, "-m", "coupling", "run", f"scenes/{scene}.toml", "-o", str(outdir),
            "--max-steps", str(steps), "--quiet"]
+    for s in sets:
+        cmd += ["--set", s]
     if ranks > 1:
         cmd = ["mpirun", "--oversubscribe", "-n", str(ranks)] + cmd
     r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
@@ -49,7 +51,8 @@ def scales(h, mass, size, gravity):
     round-off, so its scales are those of its weight: energy at least M |g| L, momentum
     M sqrt(|g| L), velocity sqrt(|g| L) and displacement L (L the particles' box)."""
     energy = max(np.abs(h["total_energy"]).max(), np.abs(h["kinetic_energy"]).max(),
-                 np.abs(h["internal_energy"]).max(), mass * gravity * size)
+                 np.abs(h["internal_energy"]).max(), np.abs(h["impactor_kinetic_energy"]).max(),
+                 np.abs(h["fem_kinetic_energy"]).max(), mass * gravity * size)
     speed = max(np.sqrt(2.0 * h["kinetic_energy"].max() / mass), np.sqrt(gravity * size))
     out = {}
     for k, col in h.items():
@@ -66,11 +69,11 @@ def scales(h, mass, size, gravity):
     return out
 
 
-def scene_scales(scene):
+def scene_scales(scene, sets=()):
     """(total mass [kg], the particles' box's largest side [m], |g| [m/s^2])."""
     from coupling.build import build_simulation
     from coupling.scene import load_scene
-    sim = build_simulation(load_scene(str(ROOT / f"scenes/{scene}.toml"), []))
+    sim = build_simulation(load_scene(str(ROOT / f"scenes/{scene}.toml"), list(sets)))
     lo, hi = sim.domain
     return sim.total_mass, float(np.max(hi - lo)), float(np.linalg.norm(sim.ctx.gravity))
 
@@ -112,6 +115,31 @@ def test_sph_scene_on_ranks_equals_serial(scene, steps, ranks, tmp_path, mpi_env
         summary["particles"]
 
 
+#: the coupled crater at the MPI tests' resolution (tests/mpi/test_coupled_mpi.py)
+CRATER = ["sph.spacing=250", "run.end_time=0.15"]
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_coupled_crater_on_ranks_equals_serial(ranks, tmp_path, mpi_env):
+    """dr_crater with its particles spread (band particles with the rank of their cell):
+    every history column to 1e-9 of its scale, the crater depth and the PPVs to 1e-9."""
+    serial, spread = tmp_path / "serial", tmp_path / "spread"
+    run("dr_crater", 100000, serial, mpi_env, sets=CRATER)
+    run("dr_crater", 100000, spread, mpi_env, ranks, sets=CRATER)
+    a, b = history(serial / "history.csv"), history(spread / "history.csv")
+    assert a.keys() == b.keys() and a["time"].size == b["time"].size > 5
+    sc = scales(a, *scene_scales("dr_crater", CRATER))
+    worst = {k: float(np.abs(a[k] - b[k]).max() / sc[k]) for k in a}
+    assert max(worst.values()) < 1e-9, sorted(worst.items(), key=lambda kv: -kv[1])[:4]
+    sa = json.loads((serial / "summary.json").read_text())
+    sb = json.loads((spread / "summary.json").read_text())
+    assert sb["distributed"]["migrations"] > 0   # the impact moves particles across ranks
+    assert abs(sa["crater_depth"] - sb["crater_depth"]) <= 1e-9 * sa["crater_depth"]
+    for name, ppv in sa["ppv"].items():
+        assert abs(sb["ppv"][name] - ppv) <= 1e-9 * ppv, name
+    assert (serial / "crater_profile.csv").read_text() == (spread / "crater_profile.csv").read_text()
+
+
 def test_particles_cross_ranks_with_their_id_and_state(mpi_env):
     """In process under mpirun -n 2 (tests/mpi/distributed_probe.py): particles move
     between ranks during the column collapse, each keeps its id and its whole state (the
@@ -128,7 +156,7 @@ def test_more_ranks_than_particles_is_refused_in_one_line(tmp_path, mpi_env):
     written (issue 14, bad input)."""
     out = tmp_path / "out"
     cmd = ["mpirun", "--oversubscribe", "-n", "3", sys.executable, "-m", "coupling", "run",
-           "scenes/soil_column.toml", "-o", str(out), "--set", "bodies.0.max=[0.1, 1.0]",
+           "scenes/soil_column.toml", "-o", str(out), "--set", "sph.spacing=0.1",
            "--quiet"]
     r = subprocess.run(cmd, cwd=ROOT, env=mpi_env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 2, r.stderr[-2000:]

@@ -205,3 +205,21 @@ def test_derived_keys_are_refused_where_they_cannot_be_derived(scene_path):
         load_scene(scene_path("dr_crater"), ["bodies.0.shape=\"box\""])
     with pytest.raises(SceneError, match="bodies.0.extent"):
         load_scene(scene_path("dr_crater"), ["far_field.near_field=\"box\""])
+
+
+@pytest.mark.parametrize("scene,overrides,ranks,says", [
+    ("soil_column", ["sph.spacing=0.1"], 3, "particles, fewer than the 100 each of 3 ranks"),
+    ("dr_crater", [], 40,
+     "far field has about"),
+])
+def test_more_ranks_than_the_model_carries_is_refused(scene_path, monkeypatch, scene, overrides,
+                                                      ranks, says):
+    """Issue 14, bad input: a rank count whose ranks would own fewer than 100 particles or
+    50 far-field nodes each is refused at validation (OMPI_COMM_WORLD_SIZE: no collective,
+    so that rank 0 alone can validate); the same scene on one rank is valid."""
+    from coupling.scene import load_scene
+    load_scene(scene_path(scene), overrides)
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", str(ranks))
+    with pytest.raises(SceneError, match=says) as err:
+        load_scene(scene_path(scene), overrides)
+    assert str(err.value).startswith(f"mpirun -n {ranks}:") and "\n" not in str(err.value)
