@@ -86,8 +86,9 @@ class TransitionBand:
     Under MPI every rank holds all the particles (the SPH side is the same on every rank)
     and interpolates the band particles in the cells it owns (``held``); their positions and
     velocities are then summed over the ranks, so that every rank has them all. With the
-    particles spread over ranks (coupling/distributed.py, localise_band) a rank holds its
-    own band particles only, those of its cells, and the sum is not needed."""
+    particles spread over ranks (coupling/distributed.py) a rank owns the band particles of
+    its box and holds the cells of its part of the mesh; BandSpread carries the
+    accelerations from the owners to the holders and the kinematics back."""
 
     def __init__(self, ps, far_field, alpha, gravity, index):
         """ps: Particles, their stress weights already set (couple_far_field sets them);
@@ -131,9 +132,9 @@ class TransitionBand:
         self._kinematics = np.zeros((self.index.size, 2 * dim))
         self._v_previous = ps.v[self.index].copy()
         self.on_mesh = None       # BandOnMesh, set by couple_far_field
-        # particles spread over ranks (coupling/distributed.py): each rank has its own band
-        # particles only, those it holds, and moves them itself
-        self.spread = False
+        # particles spread over ranks: the exchange between the rank that holds a band
+        # particle's cell and the rank that owns the particle (BandSpread), else None
+        self.spread = None
         self.geostatic = None     # the coupled geostatic start's CoupledGeostaticEquilibrium
 
     @property
@@ -141,6 +142,47 @@ class TransitionBand:
         """(held,) the slots of the band particles this rank's cells hold (index follows
         the particles when they are spread over ranks)."""
         return self.index[self.held]
+
+
+class BandSpread:
+    """The band's exchange when the particles are spread over ranks (coupling/distributed.py
+    localise_band): a band particle is owned by the rank of its box (it never moves to
+    another) and interpolated by the rank that holds its far-field cell. The holder's
+    tables (TransitionBand.rows, weights, _alpha_held) are sorted by (owner, band id), the
+    owner's (index, reference, _v_previous) by slot; `order` lists the owner's band
+    particles sorted by (holder, band id), the order in which it sends and receives.
+
+    mass_held (k_held,) [kg]: the masses of the particles in this rank's cells; to_owners,
+    from_holders (ranks,): how many rows this rank sends to each owner and receives from
+    each holder."""
+
+    def __init__(self, comm, mass_held, to_owners, from_holders, order):
+        self.comm = comm
+        self.mass_held = mass_held
+        self.to_owners = to_owners
+        self.from_holders = from_holders
+        self.order = order
+
+    checkpoint_skip = ("comm",)
+
+    def held_accelerations(self, ps, index):
+        """(rows, masses, accelerations) of the band particles in this rank's cells, their
+        owners' dv/dt (one MPI_Alltoallv): what band_nodal_forces takes."""
+        from sph.halo import alltoallv
+        send = ps.dv_dt[index[self.order]]
+        got = alltoallv(self.comm, send, self.from_holders, self.to_owners)
+        got = got.reshape(self.mass_held.size, ps.dim)
+        return np.arange(self.mass_held.size), self.mass_held, got
+
+    def kinematics_to_owners(self, kinematics):
+        """The (u, v) rows this rank interpolated, at the ranks that own the particles; the
+        rows of this rank's own band particles in its slot order."""
+        from sph.halo import alltoallv
+        got = alltoallv(self.comm, kinematics, self.to_owners, self.from_holders)
+        got = got.reshape(self.order.size, kinematics.shape[1])
+        out = np.empty_like(got)
+        out[self.order] = got
+        return out
 
 
 @dataclass
@@ -160,8 +202,11 @@ class BandForcesToFarField(Stage):
         b, ps = self.band, ctx.particles
         if ctx.step == 0:   # the velocities the run starts from (BandKinematics needs them)
             b._v_previous[:] = ps.v[b.index]
-        band_nodal_forces(b.mine, b._alpha_held, ps.m, ps.dv_dt, b.gravity, b.rows, b.weights,
-                          b._nodal)
+        if b.spread is None:
+            mine, m, dv_dt = b.mine, ps.m, ps.dv_dt
+        else:   # the accelerations of the particles in this rank's cells, from their owners
+            mine, m, dv_dt = b.spread.held_accelerations(ps, b.index)
+        band_nodal_forces(mine, b._alpha_held, m, dv_dt, b.gravity, b.rows, b.weights, b._nodal)
         b.far_field.add_nodal_forces(b.touched, b._nodal)
 
 
@@ -188,13 +233,15 @@ class BandKinematics(Stage):
         # a subcycled far field's displacement is behind t^{n+1} (FarFieldStep), by 0 else
         interpolate_band_kinematics(b._u_nodal, b._v_nodal, b.rows, b.weights, b.held,
                                     ctx.time + ctx.dt - ff.time, kin)
-        if ff.comm.size > 1 and not b.spread:   # each is held by one rank, zeros elsewhere
+        if b.spread is not None:   # to the ranks that own the particles
+            kin = b.spread.kinematics_to_owners(kin)
+        elif ff.comm.size > 1:   # each is held by one rank, zeros elsewhere
             ff.comm.Allreduce(MPI.IN_PLACE, kin, op=MPI.SUM)
         # their acceleration is the far field's, not their own SPH force over their mass:
         # the next step's predicted velocity (PredictVelocity) must use it
         move_band_particles(b.index, b.reference, kin, ctx.dt_kick, ps.x, ps.v, ps.dv_dt,
                             b._v_previous)
-        if ff.comm.size > 1 and not b.spread:
+        if ff.comm.size > 1 and b.spread is None:
             kin[:] = 0.0
 
 

@@ -343,29 +343,33 @@ class Checkpoints:
 
 
 def newest_checkpoint(outdir, comm):
-    """(step, arrays, meta) of the newest checkpoint that every rank can read and whose
-    checksum holds; a damaged one is passed over for the one before it (its path and
-    why in the returned meta's "passed_over"). Raises CheckpointError when there is none.
+    """(step, arrays, meta) of the newest checkpoint that every rank has, can read and
+    whose checksum holds; a damaged one, or one that a rank lacks (a run killed while the
+    ranks wrote a step's set), is passed over for the one before it (its path and why in
+    the returned meta's "passed_over"). Raises CheckpointError when there is none.
     Collective."""
-    passed, good = [], None
-    for step in checkpoint_steps(outdir, comm.rank):
+    mine = checkpoint_steps(outdir, comm.rank)
+    if comm.size > 1:
+        everyone = comm.allgather(mine)
+        common = set(everyone[0]).intersection(*everyone[1:])
+        passed = [f"step {step}: not every rank has its checkpoint"
+                  for step in sorted(set().union(*everyone) - common, reverse=True)]
+    else:
+        common, passed = set(mine), []
+    for step in sorted(common, reverse=True):
         try:
             good = (step,) + read_checkpoint(checkpoint_path(outdir, step, comm.rank))
+            why = ""
         except CheckpointError as err:
-            passed.append(str(err))
-            continue
-        break
-    mine = good[0] if good is not None else -1
-    steps = comm.allgather(mine) if comm.size > 1 else [mine]
-    if min(steps) < 0:
-        why = "; ".join(passed) or f"no checkpoint in {os.path.join(outdir, FOLDER)}"
-        raise CheckpointError(f"nothing to resume from: {why}")
-    if len(set(steps)) > 1:
-        raise CheckpointError(f"the ranks' newest good checkpoints differ (steps {steps}); "
-                              "resume cannot choose one")
-    step, arrays, meta = good
-    meta["passed_over"] = passed
-    return step, arrays, meta
+            good, why = None, str(err)
+        whys = comm.allgather(why) if comm.size > 1 else [why]
+        if not any(whys):
+            step, arrays, meta = good
+            meta["passed_over"] = passed
+            return step, arrays, meta
+        passed.extend(w for w in whys if w)
+    why = "; ".join(passed) or f"no checkpoint in {os.path.join(outdir, FOLDER)}"
+    raise CheckpointError(f"nothing to resume from: {why}")
 
 
 def restore_simulation(sim, arrays, meta, identity):

@@ -71,22 +71,21 @@ def spread_over_ranks(sim, comm, report=None):
         holders.append(sim.crater)
         sim.crater.ranks = ranks
     band = _band(sim)
-    pinned = here = None
+    pinned = None
     if band is not None:
-        # a band particle belongs to the rank that holds its far-field cell, for good
+        # a band particle stays with the rank of its first box for good (it moves with the
+        # far field); the rank that holds its cell interpolates it (BandSpread)
         holders.append(band)
         n = ps.n_real
         pinned = ~ps.free[:n]
-        here = np.zeros(n, dtype=bool)
-        here[band.index[band.held]] = True
-        before = band.index.copy()
+        former, mass = band.index.copy(), ps.m[:n].copy()
     if sim.near_field is not None:
         sim.near_field.ranks = ranks
     codes = {name: int(ps_material_code(sim, name)) for name in sim.index}
-    spread.distribute(ps, ranks, holders, pinned, here)
+    owner = spread.distribute(ps, ranks, holders, pinned)
     sim.index = MaterialIndex(ps, codes)
     if band is not None:
-        localise_band(band, before)
+        localise_band(band, comm, owner[former], former, mass)
     sim.plan = distributed_plan(sim.plan, spread)
     sim.pre, sim.post = sim.plan.before_step_size(), sim.plan.after_step_size()
     sim.stage_seconds = {st.name: 0.0 for st in sim.plan.stages}
@@ -105,25 +104,37 @@ def _band(sim):
     return st.band if st is not None else None
 
 
-def localise_band(band, former_index):
-    """The TransitionBand of this rank's band particles only (those whose far-field cell it
-    holds, now its own): its per-particle tables in the order of their slots (band.index,
-    which the spread has already set, ascending). former_index: band.index before the
-    particles spread (every band particle, in the tables' order)."""
-    held = band.held
-    order = np.argsort(former_index[held], kind="stable")
-    if order.size != band.index.size:
-        raise AssertionError("the band particles this rank holds are not the ones it owns")
-    pick = held[order]
-    band.alpha = band.alpha[pick]
-    band.reference = band.reference[pick]
-    band._v_previous = band._v_previous[pick]
-    band.weights = np.ascontiguousarray(band.weights[order])
-    band.rows = np.ascontiguousarray(band.rows[order])
-    band._alpha_held = band.alpha.copy()
-    band.held = np.arange(order.size, dtype=np.int64)
-    band._kinematics = np.zeros((order.size, band._kinematics.shape[1]))
-    band.spread = True
+def localise_band(band, comm, owner, former_index, mass):
+    """Make the TransitionBand of a rank of spread particles (BandSpread): owner (k,) the
+    rank that owns each band particle (band id order), former_index (k,) their slots
+    before the particles spread, mass (n,) every particle's mass [kg]. band.index is
+    already this rank's own band particles (ascending slots, the spread's reindex)."""
+    from .band import BandSpread
+    me, size = comm.rank, comm.size
+    holder = np.empty(former_index.size, dtype=np.int64)
+    for r, held in enumerate(comm.allgather(band.held)):
+        holder[held] = r
+    # the holder's side: its cells' particles sorted by (owner, band id)
+    held = np.asarray(band.held, dtype=np.int64)
+    sort = np.lexsort((held, owner[held]))
+    held = held[sort]
+    band.rows = np.ascontiguousarray(band.rows[sort])
+    band.weights = np.ascontiguousarray(band.weights[sort])
+    band._alpha_held = band.alpha[held]
+    to_owners = np.bincount(owner[held], minlength=size).astype(np.int64)
+    # the owner's side: its band particles in slot order (= their former order)
+    own = np.flatnonzero(owner == me)
+    own = own[np.argsort(former_index[own], kind="stable")]
+    if own.size != band.index.size:
+        raise AssertionError("the band particles of this rank's box are not the ones it has")
+    order = np.lexsort((own, holder[own])).astype(np.int64)
+    from_holders = np.bincount(holder[own], minlength=size).astype(np.int64)
+    band.alpha = band.alpha[own]
+    band.reference = band.reference[own]
+    band._v_previous = band._v_previous[own]
+    band.held = np.arange(held.size, dtype=np.int64)
+    band._kinematics = np.zeros((held.size, band._kinematics.shape[1]))
+    band.spread = BandSpread(comm, mass[former_index[held]], to_owners, from_holders, order)
 
 
 def ps_material_code(sim, name):
@@ -154,7 +165,8 @@ class MaterialIndex(Mapping):
 def distributed_plan(plan, spread):
     """plan with SpreadOverRanks after the Verlet skin (else first) and a HaloRefresh of
     the changed halo fields before each stage that reads them of its neighbours (a stage
-    with `own_rows_only` reads only its own rows)."""
+    with `own_rows_only` reads only its own rows); spread.step_fields: the fields the step
+    leaves changed, which SpreadOverRanks sends at the next step's head."""
     out, placed = [], False
     stages = list(plan.stages)
     skin_at = next((k for k, st in enumerate(stages) if isinstance(st, sph_stages.VerletSkin)), -1)
@@ -173,6 +185,9 @@ def distributed_plan(plan, spread):
             out.append(spread)
             placed = True
         changed |= {f for f in st.writes if f in HALO_FIELDS and field_kind(f) is not None}
+    # what the step leaves changed goes at the next one's head; x and v always (the
+    # leap-frog's and the band's, and a halo particle's images follow its x)
+    spread.step_fields = tuple(f for f in HALO_FIELDS if f in changed | {"x", "v"})
     return Plan(out)
 
 

@@ -13,9 +13,11 @@
   a halo particle is evaluated by each of its two ranks for its own particle (the rates'
   one-sided columns, sph/rates.py), so the two halves are equal and opposite to round-off.
   Mirror ghosts are made on each rank from its own particles and its halo.
-- Each step the fields the pair sweeps read are sent (SpreadOverRanks: all of them, after
-  the drift; HaloRefresh: those a stage of the step has changed before a stage that reads
-  them from neighbours), by one MPI_Alltoallv over the ranks, buffers kept between steps.
+- Each step the fields the pair sweeps read are sent by one MPI_Alltoallv each time:
+  SpreadOverRanks sends, after the drift, those the last step changed after their last
+  HaloRefresh (x and v in the shipped plans; all of them when the halo is new), and each
+  HaloRefresh those a stage of the step has changed before a stage that reads them of its
+  neighbours.
 - Migration: at each neighbour rebuild (a decision all ranks take together) a particle
   outside its rank's box moves, with its whole state and its global id, to the rank whose
   box holds it; the boxes are cut again when the busiest rank has `imbalance_limit` times
@@ -76,13 +78,15 @@ class Ranks:
 
 
 # ---------------------------------------------------------------- ownership
-def rcb_boxes(x, weight, parts):
+def rcb_boxes(x, weight, parts, share=None):
     """Recursive coordinate bisection of the points x (n, dim) [m] with weights (n,) into
-    `parts` boxes of about equal weight: (lo, hi), each (parts, dim) [m], box r holding
-    lo <= x < hi (the outer faces at -inf / +inf). Each cut is across the longest extent of
-    its points, half way between two distinct coordinates, and splits the weight in the
-    ratio of the parts on either side (floor(k/2) : ceil(k/2)). Depends only on the set of
-    points and weights, not on their order."""
+    `parts` boxes: (lo, hi), each (parts, dim) [m], box r holding lo <= x < hi (the outer
+    faces at -inf / +inf). Each cut is across the longest extent of its points, half way
+    between two distinct coordinates, and splits the weight in the ratio of the parts on
+    either side (floor(k/2) : ceil(k/2)), or of their `share` (parts,) of the weight (box r
+    gets about share_r / sum(share) of it). Depends only on the set of points and weights,
+    not on their order."""
+    share = np.ones(parts) if share is None or not np.sum(share) > 0 else np.asarray(share, float)
     n, dim = x.shape
     lo = np.full((parts, dim), -np.inf)
     hi = np.full((parts, dim), np.inf)
@@ -97,7 +101,9 @@ def rcb_boxes(x, weight, parts):
             axis, cut = 0, 0.5 * (max(box_lo[0], -1e300) + min(box_hi[0], 1e300))
         else:
             axis = int(np.argmax(pts.max(axis=0) - pts.min(axis=0)))
-            cut = _cut(pts[:, axis], weight[idx], left / count)
+            part = share[first: first + count]
+            ratio = part[:left].sum() / part.sum() if part.sum() > 0 else left / count
+            cut = _cut(pts[:, axis], weight[idx], ratio)
         go_left = pts[:, axis] < cut
         left_hi, right_lo = box_hi.copy(), box_lo.copy()
         left_hi[axis] = right_lo[axis] = cut
@@ -171,7 +177,7 @@ def mirror_images(x, reach, plane_point, plane_normal):
 
 
 # ---------------------------------------------------------------- the exchange
-def _alltoallv(comm, send, send_counts, recv_counts):
+def alltoallv(comm, send, send_counts, recv_counts):
     """Rows of send (grouped by destination, send_counts per rank) to the ranks; the rows
     received, grouped by source rank (recv_counts per rank)."""
     row = int(np.prod(send.shape[1:], dtype=np.int64))
@@ -191,6 +197,16 @@ def _checksum(ps):
     n = ps.n_real
     bits = int(ps.m[:n].view(np.uint64).sum(dtype=np.uint64))   # wraps: a sum mod 2^64
     return n, bits, int(ps.pid[:n].sum())
+
+
+def work_weight(ps, pairs):
+    """(n_real,) each real particle's share of a step's work, from its pair count: both
+    pair sweeps for a particle whose stress weight is above 0, the velocity gradient's
+    alone for one of weight 0 (a transition band's outer part: the momentum sweep skips
+    its pairs with others of weight 0, sph/rates.py). Measured at 150 mm on dr_crater:
+    balancing pair counts alone left one rank 609 of the 3654 free particles, and the
+    other rank waiting 30% of a step."""
+    return pairs * (1.0 + (ps.stress_weight[: ps.n_real] > 0.0))
 
 
 @dataclass
@@ -213,6 +229,9 @@ class SpreadOverRanks(Stage):
     send_counts: np.ndarray = None
     recv_counts: np.ndarray = None
     index_holders: list = field(default_factory=list)   # stages whose `index` follows
+    # the fields sent each step: those the step changes after their last HaloRefresh
+    # (coupling/distributed.py's plan); all of them when the halo is new
+    step_fields: tuple = HALO_FIELDS
     migrations: int = 0            # particles that changed rank, over the run
     repartitions: int = 0
     halo_bytes: int = 0            # sent by this rank per exchange of all fields
@@ -228,13 +247,13 @@ class SpreadOverRanks(Stage):
                 f"count, rebalanced beyond {self.imbalance_limit:g} x the mean), halo "
                 f"kappa h + skin")
 
-    def distribute(self, ps, ranks, index_holders=(), pinned=None, pinned_here=None):
+    def distribute(self, ps, ranks, index_holders=(), pinned=None):
         """Keep this rank's share of the whole set of particles ps (every rank holds the
         same one): the first boxes by particle count. index_holders: objects whose `index`
         (particle slots, ascending) must follow the particles as they move; pinned (n,)
-        bool: particles whose rank is not their box's but given (pinned_here (n,) bool:
-        those of this rank), e.g. a transition band's, owned with their far-field cell;
-        they never move. Returns the kept particles' former slots (ascending)."""
+        bool: particles that stay with the rank of their first box for good (a transition
+        band's, which move with the far field). Returns the first boxes' owner of every
+        particle (n,)."""
         self.ranks = ranks
         self.index_holders = list(index_holders)
         n = ps.n_real
@@ -243,15 +262,12 @@ class SpreadOverRanks(Stage):
             tag[st.index] = True
             ps.extra[f"member_{k}"] = tag
         pinned = np.zeros(n, dtype=bool) if pinned is None else np.asarray(pinned, bool)
-        here = np.zeros(n, dtype=bool) if pinned_here is None else np.asarray(pinned_here, bool)
         ps.extra["pinned"] = pinned.copy()
-        roams = ~pinned
-        self.lo, self.hi = rcb_boxes(ps.x[:n][roams], np.ones(int(roams.sum())), ranks.size)
-        box = owners(ps.x[:n], self.lo, self.hi) == ranks.rank
-        mine = np.flatnonzero((roams & box) | (pinned & here))
-        ps.keep_and_add(mine, None)
+        self.lo, self.hi = rcb_boxes(ps.x[:n], work_weight(ps, np.ones(n)), ranks.size)
+        owner = owners(ps.x[:n], self.lo, self.hi)
+        ps.keep_and_add(np.flatnonzero(owner == ranks.rank), None)
         self._reindex(ps)
-        return mine
+        return owner
 
     def _reindex(self, ps):
         for k, st in enumerate(self.index_holders):
@@ -269,28 +285,30 @@ class SpreadOverRanks(Stage):
         ctx.rebuild_neighbours = rebuild
         if rebuild:
             self._rebuild(ps)
-        self.exchange(ps, HALO_FIELDS)
+        self.exchange(ps, HALO_FIELDS if rebuild else self.step_fields)
 
     # ------------------------------------------------------------ rebuild
     def _rebuild(self, ps):
         comm = self.ranks.comm
         n = ps.n_real
         rows = ps.nbr_start.shape[0] == n + 1 and ps.nbr_start[-1] > 0
-        pairs = np.diff(ps.nbr_start).astype(np.float64) if rows else np.ones(n)
-        # the boxes share out the particles that are not pinned (their pairs' work)
+        pairs = work_weight(ps, np.diff(ps.nbr_start).astype(np.float64) if rows else np.ones(n))
+        # the boxes share out the particles that are not pinned (their pairs' work), so
+        # that with each rank's pinned ones every rank has the mean work
         roams = ~ps.extra["pinned"]
-        loads = np.array(comm.allgather(float(pairs[roams].sum())))
+        both = np.array(comm.allgather((float(pairs[roams].sum()), float(pairs[~roams].sum()))))
+        loads = both.sum(axis=1)
         if loads.max() > self.imbalance_limit * loads.mean():
-            self._repartition(ps, pairs + 1.0)
+            self._repartition(ps, pairs + 1.0, np.maximum(loads.mean() - both[:, 1], 0.0))
         self._migrate(ps)
         self._halo_lists(ps)
 
-    def _repartition(self, ps, weight):
+    def _repartition(self, ps, weight, share):
         comm = self.ranks.comm
         roams = ~ps.extra["pinned"]
         x = np.vstack(comm.allgather(ps.x[: ps.n_real][roams]))
         w = np.concatenate(comm.allgather(weight[roams]))
-        self.lo, self.hi = rcb_boxes(x, w, self.ranks.size)
+        self.lo, self.hi = rcb_boxes(x, w, self.ranks.size, share)
         self.repartitions += 1
 
     def _migrate(self, ps):
@@ -307,7 +325,7 @@ class SpreadOverRanks(Stage):
             state = ps.state_of(leaving)
             incoming = {}
             for name, rows in state.items():
-                got = _alltoallv(comm, rows, send_counts, recv_counts)
+                got = alltoallv(comm, rows, send_counts, recv_counts)
                 dtype = rows.dtype
                 incoming[name] = got.astype(dtype).reshape((-1,) + rows.shape[1:])
             keep = np.flatnonzero(dest == self.ranks.rank)
@@ -334,13 +352,19 @@ class SpreadOverRanks(Stage):
         mine = np.unique(voxel_keys(ps.x[:n], reach))
         occupied = comm.allgather(mine)
         pts, src = mirror_images(ps.x[:n], reach, self.plane_point, self.plane_normal)
-        around = neighbour_voxel_keys(pts, reach)        # (m, 3^dim)
+        # by cube, not by particle: the cubes of the particles (and images), the cubes
+        # around each, and which other rank has particles in one of those
+        cubes, cube_of = np.unique(np.floor(pts / reach).astype(np.int64), axis=0,
+                                   return_inverse=True)
+        around = neighbour_voxel_keys(cubes * reach + 0.5 * reach, reach)   # (cubes, 3^dim)
         lists, counts = [], np.zeros(size, dtype=np.int64)
         for r in range(size):
             if r == me:
                 continue
-            hit = np.isin(around, occupied[r]).any(axis=1)
-            near = np.unique(src[hit])
+            keys = occupied[r]
+            at = np.clip(np.searchsorted(keys, around), 0, max(keys.size - 1, 0))
+            near_cube = (keys[at] == around).any(axis=1) if keys.size else np.zeros(len(cubes), bool)
+            near = np.unique(src[near_cube[cube_of.ravel()]])
             lists.append(near)
             counts[r] = near.size
         self.send_index = (np.concatenate(lists) if lists else np.zeros(0, np.int64)).astype(np.int64)
@@ -360,7 +384,7 @@ class SpreadOverRanks(Stage):
         n = ps.n_real
         parts = [getattr(ps, f)[self.send_index].reshape(self.send_index.size, -1) for f in names]
         send = np.hstack(parts) if parts else np.zeros((0, 0))
-        got = _alltoallv(comm, send, self.send_counts, self.recv_counts).reshape(ps.n_halo, -1)
+        got = alltoallv(comm, send, self.send_counts, self.recv_counts).reshape(ps.n_halo, -1)
         col = 0
         for f in names:
             arr = getattr(ps, f)

@@ -133,7 +133,8 @@ def test_coupled_crater_on_ranks_equals_serial(ranks, tmp_path, mpi_env):
     assert max(worst.values()) < 1e-9, sorted(worst.items(), key=lambda kv: -kv[1])[:4]
     sa = json.loads((serial / "summary.json").read_text())
     sb = json.loads((spread / "summary.json").read_text())
-    assert sb["distributed"]["migrations"] > 0   # the impact moves particles across ranks
+    assert sum(sb["distributed"]["owned"]) == sb["particles"] == sa["particles"]
+    assert min(sb["distributed"]["owned"]) > 0.8 * sb["particles"] / ranks   # shared out
     assert abs(sa["crater_depth"] - sb["crater_depth"]) <= 1e-9 * sa["crater_depth"]
     for name, ppv in sa["ppv"].items():
         assert abs(sb["ppv"][name] - ppv) <= 1e-9 * ppv, name

@@ -179,3 +179,21 @@ def test_checkpoints_every_steps_every_minutes_and_at_a_stop(tmp_path):
     assert [w[0] for w in never.written] == [6] and sim.interrupted
     summary = never.summary()
     assert summary["written"] == 1 and summary["last_mib"] > 0
+
+
+class _TwoRanks:
+    """Rank 0's view of a two-rank job whose rank 1 has only the checkpoint of step 10 (a
+    run killed while the ranks wrote step 20's set) and reads it fine."""
+    rank, size = 0, 2
+
+    def allgather(self, mine):
+        return [mine, [10] if isinstance(mine, list) else ""]
+
+
+def test_a_step_that_not_every_rank_has_is_passed_over(tmp_path):
+    arrays = {"x": np.arange(10.0)}
+    for step in (10, 20):
+        ck.write_checkpoint(ck.checkpoint_path(tmp_path, step, 0), arrays, {"step": step})
+    step, _, meta = ck.newest_checkpoint(tmp_path, _TwoRanks())
+    assert step == 10
+    assert meta["passed_over"] == ["step 20: not every rank has its checkpoint"]
