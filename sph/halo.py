@@ -199,16 +199,6 @@ def _checksum(ps):
     return n, bits, int(ps.pid[:n].sum())
 
 
-def work_weight(ps, pairs):
-    """(n_real,) each real particle's share of a step's work, from its pair count: both
-    pair sweeps for a particle whose stress weight is above 0, the velocity gradient's
-    alone for one of weight 0 (a transition band's outer part: the momentum sweep skips
-    its pairs with others of weight 0, sph/rates.py). Measured at 150 mm on dr_crater:
-    balancing pair counts alone left one rank 609 of the 3654 free particles, and the
-    other rank waiting 30% of a step."""
-    return pairs * (1.0 + (ps.stress_weight[: ps.n_real] > 0.0))
-
-
 @dataclass
 class SpreadOverRanks(Stage):
     """Each rank's own particles and its halo (module docstring); neighbours phase, after
@@ -263,7 +253,11 @@ class SpreadOverRanks(Stage):
             ps.extra[f"member_{k}"] = tag
         pinned = np.zeros(n, dtype=bool) if pinned is None else np.asarray(pinned, bool)
         ps.extra["pinned"] = pinned.copy()
-        self.lo, self.hi = rcb_boxes(ps.x[:n], work_weight(ps, np.ones(n)), ranks.size)
+        # by pair count where a neighbour list exists (the band's calibration leaves one),
+        # else by particle count
+        listed = ps.nbr_start.shape[0] == n + 1 and ps.nbr_start[-1] > 0
+        weight = np.diff(ps.nbr_start).astype(np.float64) + 1.0 if listed else np.ones(n)
+        self.lo, self.hi = rcb_boxes(ps.x[:n], weight, ranks.size)
         owner = owners(ps.x[:n], self.lo, self.hi)
         ps.keep_and_add(np.flatnonzero(owner == ranks.rank), None)
         self._reindex(ps)
@@ -292,7 +286,7 @@ class SpreadOverRanks(Stage):
         comm = self.ranks.comm
         n = ps.n_real
         rows = ps.nbr_start.shape[0] == n + 1 and ps.nbr_start[-1] > 0
-        pairs = work_weight(ps, np.diff(ps.nbr_start).astype(np.float64) if rows else np.ones(n))
+        pairs = np.diff(ps.nbr_start).astype(np.float64) if rows else np.ones(n)
         # the boxes share out the particles that are not pinned (their pairs' work), so
         # that with each rank's pinned ones every rank has the mean work
         roams = ~ps.extra["pinned"]
@@ -354,16 +348,16 @@ class SpreadOverRanks(Stage):
         pts, src = mirror_images(ps.x[:n], reach, self.plane_point, self.plane_normal)
         # by cube, not by particle: the cubes of the particles (and images), the cubes
         # around each, and which other rank has particles in one of those
-        cubes, cube_of = np.unique(np.floor(pts / reach).astype(np.int64), axis=0,
-                                   return_inverse=True)
-        around = neighbour_voxel_keys(cubes * reach + 0.5 * reach, reach)   # (cubes, 3^dim)
+        cells = np.floor(pts / reach).astype(np.int64)
+        _, first, cube_of = np.unique(_keys(cells), return_index=True, return_inverse=True)
+        around = neighbour_voxel_keys((cells[first] + 0.5) * reach, reach)   # (cubes, 3^dim)
         lists, counts = [], np.zeros(size, dtype=np.int64)
         for r in range(size):
             if r == me:
                 continue
             keys = occupied[r]
             at = np.clip(np.searchsorted(keys, around), 0, max(keys.size - 1, 0))
-            near_cube = (keys[at] == around).any(axis=1) if keys.size else np.zeros(len(cubes), bool)
+            near_cube = (keys[at] == around).any(axis=1) if keys.size else np.zeros(first.size, bool)
             near = np.unique(src[near_cube[cube_of.ravel()]])
             lists.append(near)
             counts[r] = near.size
