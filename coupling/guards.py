@@ -149,6 +149,8 @@ def check_fixed_time_step(sim):
     if dt is None:
         return
     limits = stable_steps_at_start(sim)
+    if sim.ranks.size > 1:   # spread particles: every rank's limits, so that all agree
+        limits = [lw for part in sim.comm.allgather(limits) for lw in part]
     if not limits:
         return
     limit, what = min(limits, key=lambda lw: lw[0])

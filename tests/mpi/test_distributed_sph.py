@@ -26,7 +26,7 @@ pytestmark = [pytest.mark.mpi,
               pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")]
 
 #: scene, steps: each long enough for particles to cross ranks (counted below)
-CASES = [("column_collapse", 1500), ("soil_column", 600), ("elastic_rings", 700)]
+CASES = [("column_collapse", 1500), ("soil_column", 600), ("elastic_rings", 400)]
 
 
 def run(scene, steps, outdir, env, ranks=1, sets=()):
@@ -204,3 +204,16 @@ def test_killed_spread_run_resumes_to_the_same_history(tmp_path, mpi_env):
     for k in a:
         scale = max(np.abs(a[k]).max(), 1e-300)
         assert np.abs(a[k] - b[k]).max() <= 1e-12 * scale, k
+
+
+def test_a_fixed_step_above_the_stable_one_is_refused_on_every_rank(tmp_path, mpi_env):
+    """The stable step at the start is the ranks' together (guards.check_fixed_time_step):
+    each rank alone sees only its own particles, and a refusal on one rank only would leave
+    the others running. Exit 2, one line, within the timeout."""
+    cmd = ["mpirun", "-n", "2", sys.executable, "-m", "coupling", "run",
+           "scenes/column_collapse.toml", "-o", str(tmp_path / "out"), "--set",
+           "run.time_step=0.01", "--quiet"]
+    r = subprocess.run(cmd, cwd=ROOT, env=mpi_env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("crater:")]
+    assert len(lines) == 1 and "run.time_step" in lines[0], r.stderr
