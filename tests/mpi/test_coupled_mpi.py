@@ -1,6 +1,7 @@
 """The coupled crater scene (SPH near field, far field, transition band, pounder) serially and
-under `mpirun -n 2`: the far field is partitioned by dolfinx, the SPH side is the same on
-every rank, each band particle is interpolated by the rank owning its cell. Reference: the
+under `mpirun -n 2`: the far field is partitioned by dolfinx, the particles are spread over
+the ranks (docs/scaling.md), each band particle is interpolated by the rank owning its cell
+and owned by the rank of its box. Reference: the
 serial run; the same history (energies, momenta, pounder, crater, receivers) to 1e-9 of each
 quantity's scale (energies: of the total energy), the same summary (issue: coupled run)."""
 import csv
@@ -46,6 +47,7 @@ def test_coupled_crater_scene_mpi_equals_serial(tmp_path, scene_path, mpi_env):
     s1 = json.load(open(serial / "summary.json"))
     s2 = json.load(open(parallel / "summary.json"))
     assert s1["ranks"] == 1 and s2["ranks"] == 2
+    assert "SpreadOverRanks" in s2["stages"] and sum(s2["distributed"]["owned"]) == s1["particles"]
     assert s1["crater_depth"] > 0.0
     assert s2["crater_depth"] == pytest.approx(s1["crater_depth"], rel=1e-9)
     for name, ppv in s1["ppv"].items():

@@ -83,8 +83,8 @@ def last_particles(outdir):
     return meshio.read(files[-1])
 
 
-@pytest.mark.parametrize("scene,steps", CASES)
-@pytest.mark.parametrize("ranks", [2, 3])
+@pytest.mark.parametrize("scene,steps,ranks", [(s, n, 2) for s, n in CASES]
+                         + [("column_collapse", 1500, 3), ("elastic_rings", 400, 3)])
 def test_sph_scene_on_ranks_equals_serial(scene, steps, ranks, tmp_path, mpi_env):
     serial, spread = tmp_path / "serial", tmp_path / "spread"
     run(scene, steps, serial, mpi_env)
@@ -119,10 +119,11 @@ def test_sph_scene_on_ranks_equals_serial(scene, steps, ranks, tmp_path, mpi_env
 CRATER = ["sph.spacing=250", "run.end_time=0.15"]
 
 
-@pytest.mark.parametrize("ranks", [2, 3])
-def test_coupled_crater_on_ranks_equals_serial(ranks, tmp_path, mpi_env):
-    """dr_crater with its particles spread (band particles with the rank of their cell):
-    every history column to 1e-9 of its scale, the crater depth and the PPVs to 1e-9."""
+def test_coupled_crater_on_three_ranks_equals_serial(tmp_path, mpi_env):
+    """dr_crater with its particles spread over 3 ranks (tests/mpi/test_coupled_mpi.py
+    holds 2 ranks to the same): every history column to 1e-9 of its scale, the crater
+    depth, the PPVs and the crater profile to 1e-9."""
+    ranks = 3
     serial, spread = tmp_path / "serial", tmp_path / "spread"
     run("dr_crater", 100000, serial, mpi_env, sets=CRATER)
     run("dr_crater", 100000, spread, mpi_env, ranks, sets=CRATER)

@@ -9,6 +9,7 @@ import pytest
 
 from core.errors import RunUnstable
 from coupling.near_field_watch import EDGE_SHARE_LIMIT, NearFieldWatch
+from sph.particles import Particles
 from tests.helpers import crater, set_args
 
 
@@ -16,8 +17,10 @@ def _particles():
     """Five free particles on a line inside the near field x < 1 (distance x - 1), one
     slaved beyond it."""
     x = np.array([[0.1, 0.0], [0.3, 0.0], [0.5, 0.0], [0.7, 0.0], [0.9, 0.0], [1.1, 0.0]])
-    return SimpleNamespace(n_real=6, x=x, e=np.zeros(6), m=np.ones(6),
-                           free=np.array([True] * 5 + [False]))
+    ps = Particles(x, np.zeros_like(x), np.ones(6), np.full(6, 1000.0), np.full(6, 0.24),
+                   np.zeros(6, np.int64), np.full(6, 1000.0))
+    ps.free[5] = False
+    return ps
 
 
 def test_the_share_counts_the_free_particles_within_a_zone_of_the_edge():
