@@ -239,7 +239,8 @@ class SpreadOverRanks(Stage):
 
     def distribute(self, ps, ranks, index_holders=(), pinned=None):
         """Keep this rank's share of the whole set of particles ps (every rank holds the
-        same one): the first boxes by particle count. index_holders: objects whose `index`
+        same one): the first boxes by pair count where ps has a neighbour list (the
+        band's calibration leaves one), else by particle count. index_holders: objects whose `index`
         (particle slots, ascending) must follow the particles as they move; pinned (n,)
         bool: particles that stay with the rank of their first box for good (a transition
         band's, which move with the far field). Returns the first boxes' owner of every
@@ -253,8 +254,6 @@ class SpreadOverRanks(Stage):
             ps.extra[f"member_{k}"] = tag
         pinned = np.zeros(n, dtype=bool) if pinned is None else np.asarray(pinned, bool)
         ps.extra["pinned"] = pinned.copy()
-        # by pair count where a neighbour list exists (the band's calibration leaves one),
-        # else by particle count
         listed = ps.nbr_start.shape[0] == n + 1 and ps.nbr_start[-1] > 0
         weight = np.diff(ps.nbr_start).astype(np.float64) + 1.0 if listed else np.ones(n)
         self.lo, self.hi = rcb_boxes(ps.x[:n], weight, ranks.size)
