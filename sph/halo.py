@@ -177,13 +177,16 @@ def mirror_images(x, reach, plane_point, plane_normal):
 
 
 # ---------------------------------------------------------------- the exchange
-def alltoallv(comm, send, send_counts, recv_counts):
+def alltoallv(comm, send, send_counts, recv_counts, recv=None):
     """Rows of send (grouped by destination, send_counts per rank) to the ranks; the rows
-    received, grouped by source rank (recv_counts per rank)."""
+    received, grouped by source rank (recv_counts per rank), flat; into recv (contiguous,
+    of send's dtype and the rows' size) when given."""
     row = int(np.prod(send.shape[1:], dtype=np.int64))
     dtype = np.uint8 if send.dtype == np.bool_ else send.dtype
     send = np.ascontiguousarray(send, dtype=dtype).reshape(-1)
-    recv = np.empty(int(recv_counts.sum()) * row, dtype=dtype)
+    if recv is None:
+        recv = np.empty(int(recv_counts.sum()) * row, dtype=dtype)
+    recv = recv.reshape(-1)
     sc, rc = send_counts * row, recv_counts * row
     sd = np.concatenate([[0], np.cumsum(sc)[:-1]])
     rd = np.concatenate([[0], np.cumsum(rc)[:-1]])
@@ -222,13 +225,15 @@ class SpreadOverRanks(Stage):
     # the fields sent each step: those the step changes after their last HaloRefresh
     # (coupling/distributed.py's plan); all of them when the halo is new
     step_fields: tuple = HALO_FIELDS
+    # the exchange's send and receive buffers of each set of fields (exchange)
+    _buffers: dict = field(default_factory=dict, repr=False)
     migrations: int = 0            # particles that changed rank, over the run
     repartitions: int = 0
     halo_bytes: int = 0            # sent by this rank per exchange of all fields
     phase = "neighbours"
     reads = ("x", "h", "rebuild")
     writes = ("halo",)
-    checkpoint_skip = ("ranks",)
+    checkpoint_skip = ("ranks", "_buffers")
 
     def describe(self):
         ranks = getattr(self, "ranks", None)
@@ -373,15 +378,24 @@ class SpreadOverRanks(Stage):
     def exchange(self, ps, names):
         """Send the fields `names` of the own particles in the send lists; the halo slots
         n_real.. n_real + n_halo - 1 receive the other ranks' (grouped by rank)."""
-        comm = self.ranks.comm
         n = ps.n_real
-        parts = [getattr(ps, f)[self.send_index].reshape(self.send_index.size, -1) for f in names]
-        send = np.hstack(parts) if parts else np.zeros((0, 0))
-        got = alltoallv(comm, send, self.send_counts, self.recv_counts).reshape(ps.n_halo, -1)
+        widths = [int(np.prod(getattr(ps, f).shape[1:], dtype=np.int64)) for f in names]
+        shape = (self.send_index.size, ps.n_halo, sum(widths))
+        # the buffers of these fields, kept while the halo lists stay
+        buffers = self._buffers.get(names)
+        if buffers is None or buffers[0] != shape:
+            buffers = (shape, np.empty(shape[::2]), np.empty(shape[1:]))
+            self._buffers[names] = buffers
+        _, send, got = buffers
         col = 0
-        for f in names:
+        for f, width in zip(names, widths):
             arr = getattr(ps, f)
-            width = int(np.prod(arr.shape[1:], dtype=np.int64))
+            send[:, col: col + width] = arr[self.send_index].reshape(shape[0], width)
+            col += width
+        alltoallv(self.ranks.comm, send, self.send_counts, self.recv_counts, got)
+        col = 0
+        for f, width in zip(names, widths):
+            arr = getattr(ps, f)
             arr[n: n + ps.n_halo] = got[:, col: col + width].reshape((ps.n_halo,) + arr.shape[1:])
             col += width
 
