@@ -19,6 +19,7 @@ import numpy as np
 
 from core.fields import field_kind
 from sph import stages as sph_stages
+from sph.artificial_stress import ArtificialStress
 from sph.halo import HALO_FIELDS, HaloRefresh, Ranks, SpreadOverRanks
 
 from .band import BandForcesToFarField, BandKinematics
@@ -35,23 +36,17 @@ COVERED = (sph_stages.VerletSkin, sph_stages.MirrorGhosts, sph_stages.NeighbourS
            sph_stages.RefreshGhosts, sph_stages.CflTimeStep, sph_stages.PredictVelocity,
            sph_stages.MomentumAndEnergy, sph_stages.Gravity, sph_stages.LennardJonesWalls,
            sph_stages.LeapFrog, sph_stages.PrescribedVelocity, PounderContact, PounderMotion,
-           BandForcesToFarField, BandKinematics, FarFieldStep, FarFieldTimeStep)
-
-
-def _covered_names():
-    from sph.artificial_stress import ArtificialStress
-    return COVERED + (ArtificialStress,)
+           BandForcesToFarField, BandKinematics, FarFieldStep, FarFieldTimeStep, ArtificialStress)
 
 
 def not_covered(sim):
     """Why the particles of sim cannot be distributed ("" when they can): the parts that
     distributed SPH does not cover yet."""
-    covered = _covered_names()
     if sim.particles is None:
         return "no particles"
     if sim.far_field is not None and _band(sim) is None:
         return "a far field without particles in it"
-    others = sorted({st.name for st in sim.plan.stages if not isinstance(st, covered)})
+    others = sorted({st.name for st in sim.plan.stages if not isinstance(st, COVERED)})
     if others:
         return "the stages " + ", ".join(others)
     return ""
@@ -191,6 +186,10 @@ def distributed_plan(plan, spread):
     return Plan(out)
 
 
+#: the particles' fields the outputs read (gathered_particles)
+_FIELDS = ("x", "v", "m", "rho", "p", "s", "e", "material", "pid", "free")
+
+
 def gathered_particles(sim):
     """The particles' fields for the outputs: in a serial run (or with every rank holding
     all of them) the Particles themselves with x0; distributed, gathered on rank 0 in the
@@ -210,9 +209,6 @@ def gathered_particles(sim):
     order = np.argsort(whole["pid"], kind="stable")
     whole = {k: v[order] for k, v in whole.items()}
     return SimpleNamespace(**whole, n_real=int(order.size), dim=ps.dim)
-
-
-_FIELDS = ("x", "v", "m", "rho", "p", "s", "e", "material", "pid", "free")
 
 
 def distribution_summary(sim):

@@ -1,6 +1,9 @@
-"""Least-squares solvers for the band calibration (coupling/calibration.py): a sparse
+"""Least-squares solvers: for the band calibration (coupling/calibration.py) a sparse
 symmetric positive definite solve, the minimum-norm least-squares solution of a wide
-sparse system, and a least change within bounds.
+sparse system and a least change within bounds; for the coupled geostatic start
+(coupling/coupled_geostatic.py) the least change that solves a consistent wide system by
+preconditioned conjugate gradients, with an additive Schwarz preconditioner over
+overlapping boxes.
 """
 import numpy as np
 from scipy import sparse
@@ -109,3 +112,85 @@ def bounded_least_change(system, r0, lo, hi, nominal, tol):
                        lsmr_tol="auto", max_iter=300).x
         found = [polish(found[0]), polish(np.clip(x, lo, hi))]
     return min(found, key=worst)
+
+
+def block_preconditioner(J, groups):
+    """fn(r) -> sum_I R_I^T (J_I J_I^T)^-1 R_I r over the row groups I (which may overlap:
+    additive Schwarz), each block factorised once (Cholesky, a ridge of 1e-13 of its largest
+    diagonal entry); rows in no group are left at zero."""
+    from scipy.linalg import cho_factor
+    from scipy.linalg.lapack import dpotrs
+    factors = []
+    for idx in groups:
+        rows = J[idx]
+        block = (rows @ rows.T).toarray()
+        top = float(np.diag(block).max(initial=0.0))
+        if top <= 0.0:
+            continue
+        factors.append((idx, cho_factor(block + 1e-13 * top * np.eye(idx.size))[0]))
+
+    def apply(r):
+        out = np.zeros_like(r)
+        for idx, c in factors:   # LAPACK's triangular solves: cho_solve's checks cost more
+            out[idx] += dpotrs(c, r[idx], lower=0)[0]
+        return out
+    return apply
+
+
+def overlapping_boxes(positions, size, overlap):
+    """Groups of row indices: for each box of the given size [m] (a grid from the origin)
+    that holds a position (k, dim), the rows within it widened by overlap (< size) on
+    every side."""
+    dim = positions.shape[1]
+    home = np.floor(positions / size).astype(np.int64)
+    # a row lies in the widened boxes home - 1, home, home + 1 along each axis where it is
+    # within overlap of that side
+    keys, rows = [], []
+    for offset in np.array(np.meshgrid(*[np.array([-1, 0, 1])] * dim, indexing="ij")).reshape(dim, -1).T:
+        box = home + offset
+        lo = box * size - overlap
+        inside = np.all((positions >= lo) & (positions < lo + size + 2.0 * overlap), axis=1)
+        keys.append(box[inside])
+        rows.append(np.flatnonzero(inside))
+    keys, rows = np.concatenate(keys), np.concatenate(rows)
+    owned = {tuple(k) for k in np.unique(home, axis=0)}
+    unique, group = np.unique(keys, axis=0, return_inverse=True)
+    group = np.ravel(group)
+    order = np.argsort(group, kind="stable")
+    split = np.split(rows[order], np.flatnonzero(np.diff(group[order])) + 1)
+    return [np.sort(g) for g, k in zip(split, unique) if tuple(k) in owned]
+
+
+def least_change_cg(J, b, precondition, tol, max_iterations):
+    """(x, iterations): x = J^T y of least norm with J x = b (consistent), y by
+    preconditioned conjugate gradients on J J^T y = b, stopped when max |b - J x| < tol or
+    after max_iterations; the iterate of least max |b - J x| is returned (round-off can
+    make the residual grow again once it is near its floor)."""
+    JT = J.T.tocsr()
+    y = np.zeros_like(b)
+    r = b.copy()
+    best, best_y = float(np.abs(r).max(initial=0.0)), y.copy()
+    if best < tol:
+        return np.zeros(J.shape[1]), 0
+    z = precondition(r)
+    p = z.copy()
+    rz = float(r @ z)
+    it = 0
+    for it in range(1, max_iterations + 1):
+        q = J @ (JT @ p)
+        pq = float(p @ q)
+        if not pq > 0.0:
+            break
+        a = rz / pq
+        y += a * p
+        r -= a * q
+        worst = float(np.abs(r).max())
+        if worst < best:
+            best, best_y = worst, y.copy()
+        if worst < tol:
+            break
+        z = precondition(r)
+        rz_new = float(r @ z)
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    return JT @ best_y, it

@@ -82,8 +82,7 @@ class Simulation:
         self.receiver_source = {
             name: "far field" if name in fe_receivers else
             f"particle {self.receivers[name]} at ("
-            + ", ".join(f"{c:.4g}" for c in self.x0[self._slot_of_id(self.receivers[name])])
-            + ") m"
+            + ", ".join(f"{c:.4g}" for c in self.x0[self.receiver_slots()[name]]) + ") m"
             for name in scene.receivers}
         self.crater = None          # CraterDiagnostics, with a pounder
         self.near_field = None      # NearFieldWatch, coupled with a plastic soil
@@ -108,10 +107,6 @@ class Simulation:
         if ps is None:
             return np.zeros((0, self.scene.dimension))
         return ps.extra["initial_position"]
-
-    def _slot_of_id(self, pid):
-        ps = self.particles
-        return int(np.flatnonzero(ps.pid[: ps.n_real] == pid)[0])
 
     def receiver_slots(self):
         """{name: the slot of its particle on this rank, or -1} of the particle receivers

@@ -36,6 +36,7 @@ from core.errors import RunUnstable
 from core.stages import Stage
 
 from . import boundaries
+from .stages import refresh_ghosts
 
 #: the fields the pair sweeps read of a neighbour (Particles._with_ghosts)
 HALO_FIELDS = ("x", "v", "v_pred", "m", "rho", "h", "p", "s", "c", "stress_weight")
@@ -43,7 +44,8 @@ HALO_FIELDS = ("x", "v", "v_pred", "m", "rho", "h", "p", "s", "c", "stress_weigh
 
 class Ranks:
     """The reductions over the ranks of comm that stages and the loop ask for (the serial
-    counterpart is core.stages.OneRank): a float or an array in, the same shape out."""
+    counterpart is core.stages.OneRank): a number in, a float out; an array in, a float
+    array of its shape out."""
 
     def __init__(self, comm):
         self.comm = comm
@@ -52,8 +54,7 @@ class Ranks:
 
     def _reduce(self, value, op):
         if np.ndim(value) == 0:
-            return type(value)(self.comm.allreduce(value, op=op)) if isinstance(value, (int, float)) \
-                else self.comm.allreduce(value, op=op)
+            return float(self.comm.allreduce(float(value), op=op))
         arr = np.ascontiguousarray(value, dtype=np.float64)
         out = np.empty_like(arr)
         self.comm.Allreduce(arr, out, op=op)
@@ -422,7 +423,6 @@ class HaloRefresh(Stage):
         ps = ctx.particles
         self.spread.exchange(ps, self.names)
         if ps.n_ghost:
-            from .stages import refresh_ghosts
             refresh_ghosts(ps, ctx.gravity)
             if "v_pred" in self.names:
                 boundaries.mirror_vector_to_ghosts(ps.n_sources, ps.n_ghost, ps.ghost_source,
