@@ -213,14 +213,21 @@ def gathered_particles(sim):
 
 def distribution_summary(sim):
     """summary.json's `distributed` (collective; None unless the particles are spread): the
-    particles each rank owns, the halo it holds and the bytes all ranks send per exchange of
-    every halo field, the particle moves between ranks and the repartitions of the run."""
+    particles each rank owns (of them in the transition band), the halo it holds and the
+    bytes all ranks send per exchange of every halo field, the particle moves between ranks
+    and the repartitions of the run, and each rank's box at the end ({"min", "max"} [m],
+    null for an open side)."""
     spread = getattr(sim, "spread", None)
     if spread is None:
         return None
     ps, comm = sim.particles, sim.comm
     owned = comm.allgather(int(ps.n_real))
     halo = comm.allgather(int(ps.n_halo))
-    return {"ranks": comm.size, "owned": owned, "halo": halo,
+    band = comm.allgather(int(np.count_nonzero(~ps.free[: ps.n_real])))
+    boxes = [{"min": [float(v) if np.isfinite(v) else None for v in spread.lo[r]],
+              "max": [float(v) if np.isfinite(v) else None for v in spread.hi[r]]}
+             for r in range(comm.size)]
+    return {"ranks": comm.size, "owned": owned, "band_owned": band, "halo": halo,
+            "boxes": boxes,
             "halo_bytes_per_exchange": int(comm.allreduce(spread.halo_bytes)),
             "migrations": int(spread.migrations), "repartitions": int(spread.repartitions)}

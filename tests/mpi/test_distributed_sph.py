@@ -218,3 +218,42 @@ def test_a_fixed_step_above_the_stable_one_is_refused_on_every_rank(tmp_path, mp
     assert r.returncode == 2, r.stderr[-2000:]
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("crater:")]
     assert len(lines) == 1 and "run.time_step" in lines[0], r.stderr
+
+
+def test_free_floating_half_sph_half_fe_body_keeps_its_momentum_on_two_ranks(mpi_env):
+    """In process under mpirun -n 2 (tests/mpi/free_body_probe.py): the free-floating body
+    of tests/coupled/test_free_body.py, its particles spread and its far field partitioned,
+    set moving and spinning; reference: conservation of linear momentum, |P(t) - P(0)|
+    within 1e-12 of |P(0)| over 2000 steps (measured 5e-13) while particles cross ranks."""
+    cmd = ["mpirun", "-n", "2", sys.executable, str(ROOT / "tests/mpi/free_body_probe.py")]
+    r = subprocess.run(cmd, cwd=ROOT, env=mpi_env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    assert "probe ok" in r.stdout, r.stdout
+
+
+def test_a_rank_boundary_through_the_impact_zone_and_the_band_gives_the_serial_answer(
+        tmp_path, mpi_env):
+    """tests/mpi/crater_cut_probe.py, serially and under mpirun -n 2 with the boundary
+    between the ranks' boxes held at x = 0.3 m, under the pounder (bottom radius 0.46 m),
+    and the band's particles split between the ranks: the contact, the crater and the band
+    exchange work across it. Reference: the serial run; every history column to 1e-9 of its
+    scale (as above), the crater depth and the PPVs to 1e-9 (measured 7e-13)."""
+    probe = str(ROOT / "tests/mpi/crater_cut_probe.py")
+    serial, cut = tmp_path / "serial.json", tmp_path / "cut.json"
+    for cmd, out in (([sys.executable, probe], serial),
+                     (["mpirun", "-n", "2", sys.executable, probe], cut)):
+        r = subprocess.run(cmd + [str(out)], cwd=ROOT, env=mpi_env, capture_output=True,
+                           text=True, timeout=600)
+        assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    a, b = json.loads(serial.read_text()), json.loads(cut.read_text())
+    (under0, band0), (under1, band1) = b["under_pounder_and_band_per_rank"]
+    assert min(under0, under1) > 0 and min(band0, band1) > 0   # the cut is where it says
+    assert len(a["rows"]) == len(b["rows"]) > 5
+    ha = {k: np.array([row[k] for row in a["rows"]]) for k in a["rows"][0]}
+    hb = {k: np.array([row[k] for row in b["rows"]]) for k in a["rows"][0]}
+    sc = scales(ha, *scene_scales("dr_crater", CRATER))
+    worst = {k: float(np.abs(ha[k] - hb[k]).max() / sc[k]) for k in ha}
+    assert max(worst.values()) < 1e-9, sorted(worst.items(), key=lambda kv: -kv[1])[:4]
+    assert ha["crater_depth"][-1] > 0
+    for name, ppv in a["ppv"].items():
+        assert abs(b["ppv"][name] - ppv) <= 1e-9 * ppv, name
