@@ -18,7 +18,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from core.fields import field_kind
-from sph import stages as sph_stages
+from sph import material_damping, stages as sph_stages
 from sph.artificial_stress import ArtificialStress
 from sph.halo import HALO_FIELDS, HaloRefresh, Ranks, SpreadOverRanks
 
@@ -36,7 +36,10 @@ COVERED = (sph_stages.VerletSkin, sph_stages.MirrorGhosts, sph_stages.NeighbourS
            sph_stages.RefreshGhosts, sph_stages.CflTimeStep, sph_stages.PredictVelocity,
            sph_stages.MomentumAndEnergy, sph_stages.Gravity, sph_stages.LennardJonesWalls,
            sph_stages.LeapFrog, sph_stages.PrescribedVelocity, PounderContact, PounderMotion,
-           BandForcesToFarField, BandKinematics, FarFieldStep, FarFieldTimeStep, ArtificialStress)
+           BandForcesToFarField, BandKinematics, FarFieldStep, FarFieldTimeStep, ArtificialStress,
+           material_damping.RestoreMaterialStress, material_damping.RayleighViscousStress,
+           material_damping.RayleighTimeStep, material_damping.RayleighMassDamping,
+           material_damping.RayleighMassWork)
 
 
 def not_covered(sim):

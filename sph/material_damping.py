@@ -165,6 +165,7 @@ class RestoreMaterialStress(Stage):
     step."""
     index: np.ndarray
     phase = "state"
+    own_rows_only = True
     reads = ("p", "s")
     writes = ("p", "s")
 
@@ -186,6 +187,7 @@ class RayleighViscousStress(Stage):
     index: np.ndarray
     a1: float              # [s]
     phase = "state"
+    own_rows_only = True
     reads = ("velocity_gradient", "m", "rho", "p", "s")
     writes = ("p", "s")
     heat: float = field(default=0.0, init=False)    # [J]
@@ -209,8 +211,9 @@ class RayleighViscousStress(Stage):
         self.heat += 0.5 * ctx.dt_prev * (last + self.power)
 
     def record(self, ctx, row):
-        # the sum of the kicks so far: the last power over half the last step is still to come
-        row["damping_heat"] = self.heat + 0.5 * ctx.dt_prev * self.power
+        # the sum of the kicks so far: the last power over half the last step is still to
+        # come; with the particles spread, every rank's (the sums are linear)
+        row["damping_heat"] = float(ctx.ranks.sum(self.heat + 0.5 * ctx.dt_prev * self.power))
 
 
 @dataclass
@@ -221,6 +224,7 @@ class RayleighTimeStep(Stage):
     a1: float              # [s]
     cfl: float
     phase = "timestep"
+    own_rows_only = True   # this rank's limit; the loop takes the ranks' smallest
     reads = ("h", "c")
     writes = ("dt",)
 
@@ -244,12 +248,17 @@ class _MassPart:
     index: np.ndarray      # the damped particles
     a0: float              # [1/s]
     _free: np.ndarray = field(default=None, init=False, repr=False)
+    _free_of: np.ndarray = field(default=None, init=False, repr=False)
+    own_rows_only = True
+    checkpoint_skip = ("_free", "_free_of")
 
     def free_index(self, ps):
         """The damped particles the leap-frog moves, not those the far field carries (the
-        band's, fixed when the model is built, before the first step)."""
-        if self._free is None:
+        band's, fixed when the model is built), made again when `index` is replaced (as
+        particles move between ranks)."""
+        if self._free_of is not self.index:
             self._free = np.ascontiguousarray(self.index[ps.free[self.index]])
+            self._free_of = self.index
         return self._free
 
 
@@ -284,8 +293,9 @@ class RayleighMassWork(_MassPart, Stage):
         ps = ctx.particles
         impulse, work = mass_damping_impulse_and_work(self.free_index(ps), self.a0, ctx.dt_kick,
                                                       ps.m, ps.v_pred, ps.v, ps.dv_dt)
-        ctx.impulse_external += impulse
-        self.dissipated -= work
+        # the impulse of every rank's particles (core.stages.OneRank: this one's)
+        ctx.impulse_external += ctx.ranks.sum(impulse)
+        self.dissipated -= work   # this rank's; record sums the ranks'
 
     def record(self, ctx, row):
-        row["damped_energy"] += self.dissipated
+        row["damped_energy"] += float(ctx.ranks.sum(self.dissipated))

@@ -142,6 +142,29 @@ def test_coupled_crater_on_three_ranks_equals_serial(tmp_path, mpi_env):
     assert (serial / "crater_profile.csv").read_text() == (spread / "crater_profile.csv").read_text()
 
 
+def test_damped_crater_on_two_ranks_equals_serial(tmp_path, mpi_env):
+    """dr_crater with Rayleigh material damping ([damping], 5% over 2-40 Hz) on both sides
+    of the band, its particles spread over 2 ranks: every history column (the damped
+    energy and the damping heat among them, each rank's summed) to 1e-9 of its scale, and
+    the PPVs to 1e-9 (measured 7e-13). Reference: the serial run."""
+    sets = CRATER + ["damping.ratio=0.05", "damping.frequencies=[2.0, 40.0]"]
+    serial, spread = tmp_path / "serial", tmp_path / "spread"
+    run("dr_crater", 100000, serial, mpi_env, sets=sets)
+    run("dr_crater", 100000, spread, mpi_env, 2, sets=sets)
+    a, b = history(serial / "history.csv"), history(spread / "history.csv")
+    assert a.keys() == b.keys() and a["time"].size == b["time"].size > 5
+    assert a["damped_energy"][-1] > 0 and a["damping_heat"][-1] > 0
+    sc = scales(a, *scene_scales("dr_crater", sets))
+    sc["damping_heat"] = sc["total_energy"]
+    worst = {k: float(np.abs(a[k] - b[k]).max() / sc[k]) for k in a}
+    assert max(worst.values()) < 1e-9, sorted(worst.items(), key=lambda kv: -kv[1])[:4]
+    sa = json.loads((serial / "summary.json").read_text())
+    sb = json.loads((spread / "summary.json").read_text())
+    assert "SpreadOverRanks" in sb["stages"] and sum(sb["distributed"]["owned"]) == sa["particles"]
+    for name, ppv in sa["ppv"].items():
+        assert abs(sb["ppv"][name] - ppv) <= 1e-9 * ppv, name
+
+
 def test_particles_cross_ranks_with_their_id_and_state(mpi_env):
     """In process under mpirun -n 2 (tests/mpi/distributed_probe.py): particles move
     between ranks during the column collapse, each keeps its id and its whole state (the
