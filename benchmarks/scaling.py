@@ -9,7 +9,8 @@ threads, 2 ranks x 1 thread (mpirun), each through `crater run` (so the build an
 first compile are outside the stepping time: summary.json's stage seconds are summed). It
 prints the stepping time of each, the speed-up over 1 x 1, the share of the halo
 (SpreadOverRanks and HaloRefresh) in a step, the bytes all ranks send per exchange of all
-halo fields and the halo's size against the particles a rank owns (its memory beyond 1/n).
+halo fields, the halo's size against the particles a rank owns (its memory beyond 1/n) and
+each rank's peak memory (the build's, where every rank builds the whole model).
 Every rank first builds the whole model, then keeps its own particles
 (coupling/distributed.py). Not a test.
 """
@@ -57,17 +58,20 @@ def main():
         stepping = sum(s["stage_seconds"].values())
         halo = sum(v for k, v in s["stage_seconds"].items() if k in HALO)
         dist = s.get("distributed") or {}
-        rows.append((ranks, threads, s["particles"], s["steps"], stepping, halo, dist))
+        rows.append((ranks, threads, s["particles"], s["steps"], stepping, halo, dist,
+                     s["peak_memory_mib"]))
     base = rows[0][4]
     print(f"scene {args.scene} {' '.join(sets)}, {rows[0][2]:,} particles, {rows[0][3]} steps")
     print(f"{'ranks x threads':>16} {'stepping s':>11} {'speed-up':>9} {'halo share':>11} "
-          f"{'halo B/exchange':>16} {'owned / halo per rank':>24}")
-    for ranks, threads, _, _, stepping, halo, dist in rows:
+          f"{'halo B/exchange':>16} {'owned / halo per rank':>24} {'peak GB per rank':>17}")
+    for ranks, threads, _, _, stepping, halo, dist, peak in rows:
         owned = dist.get("owned", [])
         per_rank = ", ".join(f"{o:,}/{h:,}" for o, h in zip(owned, dist.get("halo", []))) or "-"
+        peaks = dist.get("peak_memory_mib") or [peak]
+        memory = ", ".join(f"{p / 1024:.2f}" for p in peaks)
         print(f"{ranks:>9} x {threads:<4} {stepping:>11.2f} {base / stepping:>9.2f} "
               f"{halo / stepping:>11.1%} {dist.get('halo_bytes_per_exchange', 0):>16,} "
-              f"{per_rank:>24}")
+              f"{per_rank:>24} {memory:>17}")
 
 
 if __name__ == "__main__":

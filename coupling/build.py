@@ -7,8 +7,9 @@ effect first asks for it) -> the stages of the effects the scene calls for (coup
 their declared order) -> the plan (coupling/plan.py) -> the loop (coupling/loop.py) ->
 outputs (coupling/outputs.py). Building writes nothing (the far-field mesh is generated in
 memory); given a `report` callable it says one line per stage of the build, with its wall
-time (`build: particles 18,540, geostatic stress (0.1 s)`, the far-field mesh, the band, the
-coupled geostatic start, the stages), which the CLI prints on stderr.
+time and the process's peak memory so far (`build: particles 18,540, geostatic stress (0.1 s,
+peak 0.21 GB)`, the far-field mesh, the band, the coupled geostatic start, the stages), which
+the CLI prints on stderr.
 """
 import time
 from functools import cached_property
@@ -45,11 +46,13 @@ class Model:
         self.band_report = None    # the band calibration's CalibrationReport, once built
 
     def done(self, what, t0):
-        """Report `build: WHAT (T s)`, T the wall time since t0 (nothing without report)."""
+        """Report `build: WHAT (T s, peak M GB)`, T the wall time since t0 and M this
+        process's peak resident memory so far (nothing without report)."""
+        from .outputs import peak_memory_mib
         seconds = time.perf_counter() - t0
         self.reported += seconds
         if self.report is not None:
-            self.report(f"build: {what} ({seconds:.1f} s)")
+            self.report(f"build: {what} ({seconds:.1f} s, peak {peak_memory_mib() / 1024:.2f} GB)")
 
     @cached_property
     def pounder(self):

@@ -9,8 +9,9 @@ a field that an earlier stage of the step has changed. The loop, the records and
 outputs reduce over the ranks (Simulation.ranks); particle files are gathered on rank 0 in
 the order of the particles' ids, the same files as a serial run writes.
 
-Other scenes (the stages listed in `not_covered`) keep the former scheme under MPI: every
-rank holds all the particles (the far field is partitioned as always).
+A scene with a stage outside COVERED (`not_covered` names it; no shipped scene has one)
+keeps the former scheme under MPI: every rank holds all the particles (the far field is
+partitioned as always).
 """
 from collections.abc import Mapping
 from types import SimpleNamespace
@@ -20,7 +21,8 @@ import numpy as np
 from core.fields import field_kind
 from sph import material_damping, stages as sph_stages
 from sph.artificial_stress import ArtificialStress
-from sph.halo import HALO_FIELDS, HaloRefresh, Ranks, SpreadOverRanks
+from sph.corrected_momentum import CorrectedMomentum
+from sph.halo import HALO_FIELDS, STEP_HALO_FIELDS, HaloRefresh, Ranks, SpreadOverRanks
 
 from .band import BandForcesToFarField, BandKinematics
 from .far_field import FarFieldStep, FarFieldTimeStep
@@ -39,7 +41,7 @@ COVERED = (sph_stages.VerletSkin, sph_stages.MirrorGhosts, sph_stages.NeighbourS
            BandForcesToFarField, BandKinematics, FarFieldStep, FarFieldTimeStep, ArtificialStress,
            material_damping.RestoreMaterialStress, material_damping.RayleighViscousStress,
            material_damping.RayleighTimeStep, material_damping.RayleighMassDamping,
-           material_damping.RayleighMassWork)
+           material_damping.RayleighMassWork, CorrectedMomentum)
 
 
 def not_covered(sim):
@@ -182,7 +184,8 @@ def distributed_plan(plan, spread):
         if k == skin_at:
             out.append(spread)
             placed = True
-        changed |= {f for f in st.writes if f in HALO_FIELDS and field_kind(f) is not None}
+        changed |= {f for f in st.writes
+                    if f in HALO_FIELDS + STEP_HALO_FIELDS and field_kind(f) is not None}
     # what the step leaves changed goes at the next one's head; x and v always (the
     # leap-frog's and the band's, and a halo particle's images follow its x)
     spread.step_fields = tuple(f for f in HALO_FIELDS if f in changed | {"x", "v"})
@@ -218,8 +221,10 @@ def distribution_summary(sim):
     """summary.json's `distributed` (collective; None unless the particles are spread): the
     particles each rank owns (of them in the transition band), the halo it holds and the
     bytes all ranks send per exchange of every halo field, the particle moves between ranks
-    and the repartitions of the run, and each rank's box at the end ({"min", "max"} [m],
-    null for an open side)."""
+    and the repartitions of the run, each rank's box at the end ({"min", "max"} [m],
+    null for an open side) and each rank's peak resident memory [MiB] (the build's, where
+    every rank builds the whole model, is in it)."""
+    from .outputs import peak_memory_mib
     spread = getattr(sim, "spread", None)
     if spread is None:
         return None
@@ -231,6 +236,6 @@ def distribution_summary(sim):
               "max": [float(v) if np.isfinite(v) else None for v in spread.hi[r]]}
              for r in range(comm.size)]
     return {"ranks": comm.size, "owned": owned, "band_owned": band, "halo": halo,
-            "boxes": boxes,
+            "boxes": boxes, "peak_memory_mib": comm.allgather(peak_memory_mib()),
             "halo_bytes_per_exchange": int(comm.allreduce(spread.halo_bytes)),
             "migrations": int(spread.migrations), "repartitions": int(spread.repartitions)}

@@ -34,13 +34,14 @@ from core.stages import Stage
 
 
 @njit(cache=True, parallel=True)
-def compute_stress_correction(dim, n_real, n_total, p, s, rho, w, shape_matrix, ghost_source,
+def compute_stress_correction(dim, n_sources, n_total, p, s, rho, w, shape_matrix, ghost_source,
                               ghost_reflection, out_c):
     """C = w sigma (B^-T - I) / rho^2 [Pa m^6/kg^2] (n_total, 3, 3) overwritten, sigma = -p I + s;
-    shape_matrix (n_real, 3, 3) B of the real particles, ghosts take R B_source R^T."""
+    shape_matrix (n_sources, 3, 3) B of the real particles and of the halo (other ranks'
+    particles, after them), ghosts (from n_sources) take R B_source R^T."""
     for i in prange(n_total):
         out_c[i] = 0.0
-        b = point_shape_matrix(dim, n_real, i, shape_matrix, ghost_source, ghost_reflection)
+        b = point_shape_matrix(dim, n_sources, i, shape_matrix, ghost_source, ghost_reflection)
         if abs(np.linalg.det(b)) < SINGULAR_SHAPE_DETERMINANT:
             continue
         corr = np.linalg.inv(b).T
@@ -58,10 +59,13 @@ def compute_stress_correction(dim, n_real, n_total, p, s, rho, w, shape_matrix, 
 
 @njit(cache=True, parallel=True)
 def add_stress_correction_rates(kernel, x, v, m, h, c_tensor, nbr_start, nbr_index, n_real,
-                                inout_dv_dt, inout_dv_dt_mirror, inout_mirror_power, inout_de_dt):
+                                mirror_start, inout_dv_dt, inout_dv_dt_mirror, inout_mirror_power,
+                                inout_de_dt):
     """Add sum_j m_j (C_i + C_j) . grad_i W_ij to dv_dt [m/s^2] and its work to de_dt [J/kg/s];
     the ghost pairs' part also to dv_dt_mirror and their 1/2 f . (v_i + v_g) to mirror_power
-    [W/kg], as sph.rates.compute_momentum_and_energy_rates books them. c_tensor is zero beyond
+    [W/kg], as sph.rates.compute_momentum_and_energy_rates books them: the ghosts are the
+    columns from mirror_start (n_real serially; after the halo, other ranks' particles,
+    whose pairs are internal, under MPI). c_tensor is zero beyond
     dim, so the 3-component pair term serves 2-D too."""
     dim = x.shape[1]
     for i in prange(n_real):
@@ -94,7 +98,7 @@ def add_stress_correction_rates(kernel, x, v, m, h, c_tensor, nbr_start, nbr_ind
             a1 += t1
             a2 += t2
             de -= 0.5 * (t0 * u0 + t1 * u1 + t2 * u2)
-            if j >= n_real:
+            if j >= mirror_start:
                 b0 += t0
                 b1 += t1
                 b2 += t2
@@ -128,9 +132,9 @@ class CorrectedMomentum(Stage):
         ps = ctx.particles
         n = ps.n_total
         c_tensor = ps.scratch("stress_correction", (3, 3))
-        compute_stress_correction(ps.dim, ps.n_real, n, ps.p, ps.s, ps.rho, ps.stress_weight,
+        compute_stress_correction(ps.dim, ps.n_sources, n, ps.p, ps.s, ps.rho, ps.stress_weight,
                                   ps.extra["shape_matrix"], ps.ghost_source, ps.ghost_reflection,
                                   c_tensor)
         add_stress_correction_rates(self.kernel, ps.x[:n], ps.v_pred[:n], ps.m[:n], ps.h[:n],
-                                    c_tensor, ps.nbr_start, ps.nbr_index, ps.n_real, ps.dv_dt,
-                                    ps.dv_dt_mirror, ps.mirror_power, ps.de_dt)
+                                    c_tensor, ps.nbr_start, ps.nbr_index, ps.n_real, ps.n_sources,
+                                    ps.dv_dt, ps.dv_dt_mirror, ps.mirror_power, ps.de_dt)

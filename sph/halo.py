@@ -40,6 +40,16 @@ from .stages import refresh_ghosts
 
 #: the fields the pair sweeps read of a neighbour (Particles._with_ghosts)
 HALO_FIELDS = ("x", "v", "v_pred", "m", "rho", "h", "p", "s", "c", "stress_weight")
+#: fields that some stages read of a neighbour but that are made anew each step before
+#: them (not state): only a HaloRefresh sends them, where the plan needs it
+STEP_HALO_FIELDS = ("shape_matrix",)
+
+
+def particle_field(ps, name):
+    """The array of the particles' field `name`: an attribute of Particles or one of its
+    extra arrays."""
+    arr = getattr(ps, name, None)
+    return ps.extra[name] if arr is None else arr
 
 
 class Ranks:
@@ -177,22 +187,67 @@ def mirror_images(x, reach, plane_point, plane_normal):
     return pts, src
 
 
+def halo_sizes(x, owner, parts, reach, plane_point, plane_normal):
+    """The halo that SpreadOverRanks's rule gives each of `parts` ranks, counted in one
+    process from all the particles x (n, dim) [m] and their ranks owner (n,): a particle
+    goes to every other rank that owns a particle in the cube of side reach [m] of the
+    particle, or of one of its mirror images (plane_point, plane_normal), or in one of the
+    3^dim cubes around it. Returns (halo (parts,) the particles each rank receives,
+    neighbours (parts,) the ranks it receives them from). For benchmarks/scaling_model.py;
+    the same count that _halo_lists makes on the ranks."""
+    n = x.shape[0]
+    owner = np.asarray(owner, dtype=np.int64)
+    own_keys = voxel_keys(x, reach)
+    cubes = np.unique(own_keys)
+    occupied = np.zeros((cubes.size, parts), dtype=bool)   # which ranks have a particle there
+    occupied[np.searchsorted(cubes, own_keys), owner] = True
+    pts, src = mirror_images(x, reach, plane_point, plane_normal)
+    around = neighbour_voxel_keys(pts, reach)
+    at = np.clip(np.searchsorted(cubes, around), 0, cubes.size - 1)
+    hit = cubes[at] == around
+    near = np.zeros((pts.shape[0], parts), dtype=bool)
+    for k in range(around.shape[1]):
+        near |= occupied[at[:, k]] & hit[:, k, None]
+    wanted = near[:n].copy()
+    np.logical_or.at(wanted, src[n:], near[n:])   # a particle goes where its images do
+    wanted[np.arange(n), owner] = False
+    halo = wanted.sum(axis=0).astype(np.int64)
+    neighbours = np.array([np.unique(owner[wanted[:, r]]).size for r in range(parts)],
+                          dtype=np.int64)
+    return halo, neighbours
+
+
 # ---------------------------------------------------------------- the exchange
 def alltoallv(comm, send, send_counts, recv_counts, recv=None):
     """Rows of send (grouped by destination, send_counts per rank) to the ranks; the rows
     received, grouped by source rank (recv_counts per rank), flat; into recv (contiguous,
-    of send's dtype and the rows' size) when given."""
+    of send's dtype and the rows' size) when given. Point to point with the ranks that
+    send or receive rows only (non-blocking sends and receives, then one wait), so that a
+    rank's exchange costs a message latency per neighbour rank, not per rank of the run
+    as MPI_Alltoallv's pairwise algorithm does (benchmarks/scaling_model.py)."""
     row = int(np.prod(send.shape[1:], dtype=np.int64))
     dtype = np.uint8 if send.dtype == np.bool_ else send.dtype
     send = np.ascontiguousarray(send, dtype=dtype).reshape(-1)
     if recv is None:
         recv = np.empty(int(recv_counts.sum()) * row, dtype=dtype)
     recv = recv.reshape(-1)
-    sc, rc = send_counts * row, recv_counts * row
-    sd = np.concatenate([[0], np.cumsum(sc)[:-1]])
-    rd = np.concatenate([[0], np.cumsum(rc)[:-1]])
-    comm.Alltoallv([send, (sc, sd)], [recv, (rc, rd)])
+    sc, rc = np.asarray(send_counts) * row, np.asarray(recv_counts) * row
+    sd = np.concatenate([[0], np.cumsum(sc)[:-1]]).astype(np.int64)
+    rd = np.concatenate([[0], np.cumsum(rc)[:-1]]).astype(np.int64)
+    me = comm.rank
+    requests = [comm.Irecv(recv[rd[r]: rd[r] + rc[r]], source=r, tag=_EXCHANGE_TAG)
+                for r in range(comm.size) if r != me and rc[r] > 0]
+    requests += [comm.Isend(send[sd[r]: sd[r] + sc[r]], dest=r, tag=_EXCHANGE_TAG)
+                 for r in range(comm.size) if r != me and sc[r] > 0]
+    if sc[me] != rc[me]:
+        raise ValueError(f"rank {me} sends itself {sc[me]} values but expects {rc[me]}")
+    recv[rd[me]: rd[me] + rc[me]] = send[sd[me]: sd[me] + sc[me]]
+    MPI.Request.Waitall(requests)
     return recv
+
+
+#: the tag of alltoallv's messages (an exchange completes before the next one starts)
+_EXCHANGE_TAG = 7141
 
 
 def _checksum(ps):
@@ -380,7 +435,7 @@ class SpreadOverRanks(Stage):
         """Send the fields `names` of the own particles in the send lists; the halo slots
         n_real.. n_real + n_halo - 1 receive the other ranks' (grouped by rank)."""
         n = ps.n_real
-        widths = [int(np.prod(getattr(ps, f).shape[1:], dtype=np.int64)) for f in names]
+        widths = [int(np.prod(particle_field(ps, f).shape[1:], dtype=np.int64)) for f in names]
         shape = (self.send_index.size, ps.n_halo, sum(widths))
         # the buffers of these fields, kept while the halo lists stay
         buffers = self._buffers.get(names)
@@ -390,13 +445,13 @@ class SpreadOverRanks(Stage):
         _, send, got = buffers
         col = 0
         for f, width in zip(names, widths):
-            arr = getattr(ps, f)
+            arr = particle_field(ps, f)
             send[:, col: col + width] = arr[self.send_index].reshape(shape[0], width)
             col += width
         alltoallv(self.ranks.comm, send, self.send_counts, self.recv_counts, got)
         col = 0
         for f, width in zip(names, widths):
-            arr = getattr(ps, f)
+            arr = particle_field(ps, f)
             arr[n: n + ps.n_halo] = got[:, col: col + width].reshape((ps.n_halo,) + arr.shape[1:])
             col += width
 

@@ -172,7 +172,9 @@ class KernelGradientCorrection(Stage):
     def __call__(self, ctx):
         ps = ctx.particles
         n = ps.n_total
-        shape = ps.require("shape_matrix", (3, 3))
+        # every step's B (rows of the real particles; the halo's come with a HaloRefresh
+        # where the corrected momentum reads them)
+        shape = ps.scratch("shape_matrix", (3, 3))
         rates.compute_shape_matrix(self.kernel, ps.x[:n], ps.m[:n], ps.rho[:n], ps.h[:n],
                                    ps.nbr_start, ps.nbr_index, ps.n_real, shape)
         rates.apply_kernel_gradient_correction(ps.dim, shape, ps.velocity_gradient)

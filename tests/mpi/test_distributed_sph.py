@@ -26,7 +26,8 @@ pytestmark = [pytest.mark.mpi,
               pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs Open MPI's mpirun")]
 
 #: scene, steps: each long enough for particles to cross ranks (counted below)
-CASES = [("column_collapse", 1500), ("soil_column", 600), ("elastic_rings", 400)]
+CASES = [("column_collapse", 1500), ("soil_column", 600), ("elastic_rings", 400),
+         ("oscillating_plate", 800)]   # the kernel-corrected momentum: B in the halo
 
 
 def run(scene, steps, outdir, env, ranks=1, sets=()):
@@ -136,6 +137,9 @@ def test_coupled_crater_on_three_ranks_equals_serial(tmp_path, mpi_env):
     sb = json.loads((spread / "summary.json").read_text())
     assert sum(sb["distributed"]["owned"]) == sb["particles"] == sa["particles"]
     assert min(sb["distributed"]["owned"]) > 0.8 * sb["particles"] / ranks   # shared out
+    dist = sb["distributed"]
+    assert len(dist["boxes"]) == len(dist["peak_memory_mib"]) == ranks
+    assert min(dist["peak_memory_mib"]) > 0 and sum(dist["band_owned"]) < sb["particles"]
     assert abs(sa["crater_depth"] - sb["crater_depth"]) <= 1e-9 * sa["crater_depth"]
     for name, ppv in sa["ppv"].items():
         assert abs(sb["ppv"][name] - ppv) <= 1e-9 * ppv, name

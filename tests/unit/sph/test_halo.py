@@ -8,8 +8,8 @@ import pytest
 from coupling.distributed import distributed_plan
 from coupling.plan import build_plan
 from sph import stages
-from sph.halo import (HaloRefresh, SpreadOverRanks, mirror_images, neighbour_voxel_keys, owners,
-                      rcb_boxes, voxel_keys)
+from sph.halo import (HaloRefresh, SpreadOverRanks, halo_sizes, mirror_images,
+                      neighbour_voxel_keys, owners, rcb_boxes, voxel_keys)
 from sph.particles import Particles
 
 
@@ -87,6 +87,37 @@ def particles(n=10):
     ps.require("max_volumetric_strain")[:] = np.arange(n)
     ps.scratch("sweep_factors", (6,))
     return ps
+
+
+def test_halo_sizes_counts_the_rule_of_the_ranks_halo_and_holds_every_pair():
+    """halo_sizes (the scaling model's count) against the rule stated for the ranks'
+    halo, checked particle by particle: p goes to rank r != its own when a particle of r
+    lies in a cube next to (or in) the cube of p or of one of p's mirror images. And the
+    halo is what the pair sweeps need: every particle of another rank within reach of one
+    of r's, or whose image is, is in r's halo."""
+    rng = np.random.default_rng(3)
+    x = rng.uniform([0.0, 0.0], [2.0, 1.0], size=(400, 2))
+    parts, reach = 5, 0.15
+    lo, hi = rcb_boxes(x, rng.uniform(1.0, 3.0, len(x)), parts)
+    owner = owners(x, lo, hi)
+    point, normal = np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]])
+    halo, neighbours = halo_sizes(x, owner, parts, reach, point, normal)
+    pts, src = mirror_images(x, reach, point, normal)
+    cell = np.floor(pts / reach).astype(int)
+    own_cell = np.floor(x / reach).astype(int)
+    want = np.zeros((len(x), parts), dtype=bool)
+    for k in range(len(pts)):
+        close = np.abs(own_cell - cell[k]).max(axis=1) <= 1
+        want[src[k], np.unique(owner[close])] = True
+    want[np.arange(len(x)), owner] = False
+    assert np.array_equal(halo, want.sum(axis=0))
+    assert np.array_equal(neighbours, [np.unique(owner[want[:, r]]).size for r in range(parts)])
+    for r in range(parts):
+        mine = x[owner == r]
+        d = np.linalg.norm(pts[:, None, :] - mine[None, :, :], axis=2).min(axis=1)
+        needed = np.unique(src[(d < reach) & (owner[src] != r)])
+        assert want[needed, r].all()
+    assert halo.sum() > 0
 
 
 def test_a_particle_takes_its_whole_state_and_id_with_it():
