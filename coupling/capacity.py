@@ -32,10 +32,15 @@ def check_neighbour_count(scene):
                          f"{NEIGHBOUR_LIMIT}: give a smoothing_ratio near 1.2 and a skin below 1")
 
 
-#: Memory a particle takes [bytes]: the coupled crater scene with gravity and its coupled
-#: geostatic start peaks at about 70 kB a particle (docs/coupling.md: 1.1 GB at 18,540
-#: particles to 5.3 GB at 73,104), the SPH-only pounder at 8.3 kB (223 MiB at 27,000)
-BYTES_PER_PARTICLE = {"coupled": 70e3, "sph": 10e3}
+#: Memory a particle takes [bytes] on the first rank (or alone): the coupled crater scene
+#: with gravity peaks in its coupled geostatic start, which that rank solves, at about 40 kB
+#: a particle beyond the interpreter's 0.14 GB (0.82 GB at 18,540 particles, 1.74 GB at
+#: 39,585; docs/coupling.md), the SPH-only pounder at 8.3 kB (223 MiB at 27,000); with a
+#: quarter more for what was not measured
+BYTES_PER_PARTICLE = {"coupled": 50e3, "sph": 10e3}
+#: ... and on each other rank of an mpirun, which builds the whole model but takes the
+#: start's answer from the first (0.65 GB and 1.22 GB at the same sizes: about 29 kB)
+BYTES_PER_PARTICLE_OTHER_RANKS = {"coupled": 37e3, "sph": 10e3}
 #: beyond this many particles a run is refused whatever the memory (at 10 us a particle
 #: and step it would take hours a step)
 PARTICLE_LIMIT = 1e8
@@ -120,12 +125,15 @@ def check_particle_count(scene):
     kind = "coupled" if scene.far_field is not None else "sph"
     # every rank builds all the particles before it keeps its own (coupling/distributed.py)
     ranks = ranks_on_this_machine()
-    need = ranks * max(n * BYTES_PER_PARTICLE[kind], lattice * dim * 8 * (dim + 2))
+    lattice_bytes = lattice * dim * 8 * (dim + 2)
+    need = (max(n * BYTES_PER_PARTICLE[kind], lattice_bytes)
+            + (ranks - 1) * max(n * BYTES_PER_PARTICLE_OTHER_RANKS[kind], lattice_bytes))
     have = available_memory()
     if not (n <= PARTICLE_LIMIT and need <= have):
         what = "a coupled run" if kind == "coupled" else "an SPH run"
-        each = (f" on each of the {ranks} ranks here (every rank builds all the particles)"
-                if ranks > 1 else "")
+        others = "the other rank" if ranks == 2 else f"each of the {ranks - 1} other ranks"
+        each = (f" and {BYTES_PER_PARTICLE_OTHER_RANKS[kind] / 1e3:g} kB on {others} here "
+                "(every rank builds all the particles)" if ranks > 1 else "")
         raise SceneError(
             f"sph.spacing: {dx:g} m would fill the bodies with about {n:.3g} particles, some "
             f"{_gb(need)} at {BYTES_PER_PARTICLE[kind] / 1e3:g} kB a particle ({what}){each}, more "

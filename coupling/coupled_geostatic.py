@@ -37,7 +37,8 @@ vanish, only their sum on the nodes (holding them as well over-determines the sy
 What is left is reported (CoupledGeostaticEquilibrium) and measured in docs/coupling.md.
 
 Everything is in the numbering of the far field's MeshRecord: every rank holds all the
-particles and the whole mesh and solves the same system.
+particles and the whole mesh and evaluates the same residuals; the first rank alone builds
+the solve's matrices and preconditioner and solves, and the others take its answer.
 """
 import math
 import time
@@ -477,28 +478,40 @@ def equilibrate_coupled_geostatic_stress(scene, ps, materials, index, band, mesh
     b = -np.concatenate([r[rows_p], r[n * dim + rows_n]])
     cells = (sparse.diags(st.inv_m_node[rows_n]) @ st.A[rows_n]
              @ sparse.diags(st.cell_scale)).tocsr()
-    dx = scene.sph.spacing
-    groups = overlapping_boxes(np.concatenate([ps.x[rows_p // dim], st.points[rows_n // dim]]),
-                               BOX_SPACINGS * dx, OVERLAP_SPACINGS * dx)
     s0 = ps.s[:n].copy()
     iterations = held = 0
     x = np.zeros(n * 5 + cells.shape[1])
-    Jp = st.particle_jacobian()
-    J_all = sparse.vstack([
-        sparse.hstack([sparse.diags(st.inv_m[rows_p]) @ Jp[rows_p],
-                       sparse.csr_matrix((rows_p.size, cells.shape[1]))]),
-        sparse.hstack([sparse.diags(st.inv_m_node[rows_n]) @ (st.P[rows_n] @ Jp), cells]),
-    ]).tocsr()
-    precondition = block_preconditioner(J_all, groups)   # kept for the later rounds
+    # the solve's matrices and preconditioner, the start's largest memory, on the first
+    # rank alone (every rank holds the whole model and would solve the same system); the
+    # others take its answer
+    comm = band.far_field.comm
+    solver = comm.rank == 0
+    if solver:
+        dx = scene.sph.spacing
+        groups = overlapping_boxes(np.concatenate([ps.x[rows_p // dim], st.points[rows_n // dim]]),
+                                   BOX_SPACINGS * dx, OVERLAP_SPACINGS * dx)
+        Jp = st.particle_jacobian()
+        J_all = sparse.vstack([
+            sparse.hstack([sparse.diags(st.inv_m[rows_p]) @ Jp[rows_p],
+                           sparse.csr_matrix((rows_p.size, cells.shape[1]))]),
+            sparse.hstack([sparse.diags(st.inv_m_node[rows_n]) @ (st.P[rows_n] @ Jp), cells]),
+        ]).tocsr()
+        del Jp
+        precondition = block_preconditioner(J_all, groups)   # kept for the later rounds
     for round_ in range(YIELD_ROUNDS):
-        keep = np.concatenate([np.repeat(st.unknown, 5), np.ones(cells.shape[1])])
-        J = (J_all @ sparse.diags(keep)).tocsr()
         # a later round corrects the last answer, the particles held back taken out of it
         x[:n * 5] *= np.repeat(st.unknown, 5)
-        # to half the tolerance: the far field's assembled force differs from the linear
-        # model by round-off
-        dx_, its = least_change_cg(J, b - J @ x, precondition, 0.5 * TOLERANCE * st.gnorm,
-                                   MAX_ITERATIONS)
+        dx_, its = None, 0
+        if solver:
+            keep = np.concatenate([np.repeat(st.unknown, 5), np.ones(cells.shape[1])])
+            J = (J_all @ sparse.diags(keep)).tocsr()
+            # to half the tolerance: the far field's assembled force differs from the
+            # linear model by round-off
+            dx_, its = least_change_cg(J, b - J @ x, precondition, 0.5 * TOLERANCE * st.gnorm,
+                                       MAX_ITERATIONS)
+            del J
+        if comm.size > 1:
+            dx_, its = comm.bcast((dx_, its), root=0)
         x += dx_
         iterations += its
         ps.s[:n] = s0

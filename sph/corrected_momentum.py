@@ -29,7 +29,7 @@ from numba import njit, prange
 
 from .kernels import kernel_gradient_factor
 from .pairs import (SINGULAR_SHAPE_DETERMINANT, pair_h_inverse, point_shape_matrix, read_row,
-                    subtract_row)
+                    small_determinant, small_inverse, subtract_row)
 from core.stages import Stage
 
 
@@ -42,9 +42,10 @@ def compute_stress_correction(dim, n_sources, n_total, p, s, rho, w, shape_matri
     for i in prange(n_total):
         out_c[i] = 0.0
         b = point_shape_matrix(dim, n_sources, i, shape_matrix, ghost_source, ghost_reflection)
-        if abs(np.linalg.det(b)) < SINGULAR_SHAPE_DETERMINANT:
+        det = small_determinant(b, dim)
+        if abs(det) < SINGULAR_SHAPE_DETERMINANT:
             continue
-        corr = np.linalg.inv(b).T
+        corr = small_inverse(b, dim, det).T.copy()
         for a in range(dim):
             corr[a, a] -= 1.0
         f = w[i] / (rho[i] * rho[i])

@@ -73,9 +73,60 @@ def metric_times(mp, d0, d1, d2):
 @njit(cache=True)
 def point_shape_matrix(dim, n_real, i, shape_matrix, ghost_source, ghost_reflection):
     """The kernel-gradient correction's shape matrix B (dim, dim) of point i: its own for a
-    real particle (i < n_real), R B_source R^T for a ghost (R its reflection)."""
+    real particle (i < n_real), R B_source R^T for a ghost (R its reflection), by explicit
+    loops (BLAS calls on 2 x 2 and 3 x 3 blocks cost more than the products)."""
     if i < n_real:
         return shape_matrix[i, :dim, :dim].copy()
     g = i - n_real
-    r = ghost_reflection[g, :dim, :dim].copy()
-    return r @ shape_matrix[ghost_source[g], :dim, :dim].copy() @ np.ascontiguousarray(r.T)
+    r = ghost_reflection[g]
+    b = shape_matrix[ghost_source[g]]
+    out = np.zeros((dim, dim))
+    for a in range(dim):
+        for c in range(dim):
+            acc = 0.0
+            for k in range(dim):
+                for m in range(dim):
+                    acc += r[a, k] * b[k, m] * r[c, m]
+            out[a, c] = acc
+    return out
+
+
+@njit(cache=True)
+def small_determinant(b, dim):
+    """det of the leading dim x dim block of b (dim <= 3), by cofactors."""
+    if dim == 1:
+        return b[0, 0]
+    if dim == 2:
+        return b[0, 0] * b[1, 1] - b[0, 1] * b[1, 0]
+    return (b[0, 0] * (b[1, 1] * b[2, 2] - b[1, 2] * b[2, 1])
+            - b[0, 1] * (b[1, 0] * b[2, 2] - b[1, 2] * b[2, 0])
+            + b[0, 2] * (b[1, 0] * b[2, 1] - b[1, 1] * b[2, 0]))
+
+
+@njit(cache=True)
+def small_inverse(b, dim, det):
+    """The inverse (dim, dim) of the leading dim x dim block of b (dim <= 3), whose
+    determinant is det (small_determinant, not zero): the adjugate over det. For the 2 x 2
+    and 3 x 3 shape matrices this is several times faster than a LAPACK call, and as
+    accurate for the well-conditioned ones the corrections invert (|det| >=
+    SINGULAR_SHAPE_DETERMINANT)."""
+    out = np.empty((dim, dim))
+    f = 1.0 / det
+    if dim == 1:
+        out[0, 0] = f
+    elif dim == 2:
+        out[0, 0] = b[1, 1] * f
+        out[0, 1] = -b[0, 1] * f
+        out[1, 0] = -b[1, 0] * f
+        out[1, 1] = b[0, 0] * f
+    else:
+        out[0, 0] = (b[1, 1] * b[2, 2] - b[1, 2] * b[2, 1]) * f
+        out[0, 1] = (b[0, 2] * b[2, 1] - b[0, 1] * b[2, 2]) * f
+        out[0, 2] = (b[0, 1] * b[1, 2] - b[0, 2] * b[1, 1]) * f
+        out[1, 0] = (b[1, 2] * b[2, 0] - b[1, 0] * b[2, 2]) * f
+        out[1, 1] = (b[0, 0] * b[2, 2] - b[0, 2] * b[2, 0]) * f
+        out[1, 2] = (b[0, 2] * b[1, 0] - b[0, 0] * b[1, 2]) * f
+        out[2, 0] = (b[1, 0] * b[2, 1] - b[1, 1] * b[2, 0]) * f
+        out[2, 1] = (b[0, 1] * b[2, 0] - b[0, 0] * b[2, 1]) * f
+        out[2, 2] = (b[0, 0] * b[1, 1] - b[0, 1] * b[1, 0]) * f
+    return out

@@ -32,7 +32,8 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import kernel_derivative, kernel_gradient_factor, kernel_support, kernel_value
-from .pairs import SINGULAR_SHAPE_DETERMINANT, pair_h_inverse, read_row, subtract_row
+from .pairs import (SINGULAR_SHAPE_DETERMINANT, pair_h_inverse, read_row, small_determinant,
+                    small_inverse, subtract_row)
 
 
 @njit(cache=True, parallel=True)
@@ -373,9 +374,15 @@ def apply_kernel_gradient_correction(dim, shape_matrix, inout_velocity_gradient)
     neighbour directions: |det B| < 1e-3) leaves that particle's L uncorrected.
     """
     for i in prange(inout_velocity_gradient.shape[0]):
-        Bi = shape_matrix[i, :dim, :dim].copy()
-        if abs(np.linalg.det(Bi)) < SINGULAR_SHAPE_DETERMINANT:
+        Bi = shape_matrix[i]
+        det = small_determinant(Bi, dim)
+        if abs(det) < SINGULAR_SHAPE_DETERMINANT:
             continue
-        inv = np.linalg.inv(Bi)
+        inv = small_inverse(Bi, dim, det)
         Li = inout_velocity_gradient[i, :dim, :dim].copy()
-        inout_velocity_gradient[i, :dim, :dim] = Li @ inv
+        for a in range(dim):
+            for b in range(dim):
+                acc = 0.0
+                for k in range(dim):
+                    acc += Li[a, k] * inv[k, b]
+                inout_velocity_gradient[i, a, b] = acc

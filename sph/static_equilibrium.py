@@ -26,7 +26,7 @@ from scipy.sparse.linalg import LinearOperator, lsqr
 
 from .kernels import kernel_gradient_factor
 from .pairs import (SINGULAR_SHAPE_DETERMINANT, metric_times, pair_h_inverse, point_shape_matrix,
-                    read_row, subtract_row)
+                    read_row, small_determinant, small_inverse, subtract_row)
 
 
 def _deviatoric_basis():
@@ -55,9 +55,10 @@ def compute_stress_metric(dim, n_real, n_total, shape_matrix, ghost_source, ghos
         if not corrected:
             continue
         b = point_shape_matrix(dim, n_real, i, shape_matrix, ghost_source, ghost_reflection)
-        if abs(np.linalg.det(b)) < SINGULAR_SHAPE_DETERMINANT:
+        det = small_determinant(b, dim)
+        if abs(det) < SINGULAR_SHAPE_DETERMINANT:
             continue
-        out_metric[i, :dim, :dim] = np.linalg.inv(b).T
+        out_metric[i, :dim, :dim] = small_inverse(b, dim, det).T
 
 
 @njit(cache=True)

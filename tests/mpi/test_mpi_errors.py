@@ -68,29 +68,30 @@ def test_without_quiet_the_line_comes_first_and_mpirun_adds_its_banner(tmp_path,
 
 
 def test_the_particle_guard_counts_every_rank_on_the_machine(tmp_path, scene_path, mpi_env):
-    """Every rank holds all the particles (the SPH side is not distributed yet): a crater
-    scene whose particles fit this machine's memory once but not twice (70 kB a particle,
-    coupling/validate.py) is refused under `mpirun -n 2`, naming the ranks, before it
-    allocates anything."""
+    """Every rank builds the whole model before it keeps its own particles: a crater scene
+    whose particles fit this machine's memory on one rank but not on two (the first rank's
+    bytes a particle and the other's, coupling/capacity.py) is refused under
+    `mpirun -n 2`, naming the ranks, before it allocates anything."""
     from core.errors import SceneError
     from coupling.bodies import estimate_body_particles
     from coupling.scene import load_scene
-    from coupling.capacity import BYTES_PER_PARTICLE, available_memory
+    from coupling.capacity import BYTES_PER_PARTICLE, BYTES_PER_PARTICLE_OTHER_RANKS, available_memory
     have, n = available_memory(), 0
+    other = BYTES_PER_PARTICLE_OTHER_RANKS["coupled"]
     for spacing in (150, 100, 75, 60, 48, 42, 36, 30, 26):
         try:   # serial: refused only beyond all of the memory
             scene = load_scene(scene_path("dr_crater"), [f"sph.spacing={spacing}"])
         except SceneError:
             break
         n = sum(estimate_body_particles(b, 3, scene.sph.spacing)[0] for b in scene.bodies)
-        if n * BYTES_PER_PARTICLE["coupled"] > have / 2:
+        if n * (BYTES_PER_PARTICLE["coupled"] + other) > have:
             break
     else:
         spacing = None
-    if spacing is None or n * BYTES_PER_PARTICLE["coupled"] <= have / 2:
-        pytest.skip("no spacing between half and all of this machine's memory")
+    if spacing is None or n * (BYTES_PER_PARTICLE["coupled"] + other) <= have:
+        pytest.skip("no spacing that fits one rank but not two")
     r = mpirun(["check", scene_path("dr_crater"), "--set", f"sph.spacing={spacing}"], mpi_env,
                tmp_path)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1, r.stderr[-3000:]
-    assert "on each of the 2 ranks here" in lines[0], lines[0]
+    assert "on the other rank here" in lines[0], lines[0]
