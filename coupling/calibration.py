@@ -267,8 +267,22 @@ def couple_far_field(ctx, stages, mesh, material, options, alpha, inside, gravit
     keep = boundary_equations(pts, cells, [(mesh.facet_groups[gname], axis)
                                            for gname, axis in rollers],
                               np.concatenate(inner) if inner else (), margin)
-    alpha_k, w, before, after = calibrate_band_weights(A, B, alpha_c, w0, keep, vary_c, vary_p,
-                                                       w_max=1.0 / lattice)
+    # the solve on the first rank alone, the others take its answer (or its error): every
+    # rank holds the same system, and its sparse Cholesky factors, whose fill grows faster
+    # than the band in 3-D, are the build's largest memory at fine spacings
+    world = MPI.COMM_WORLD   # the far field's ranks (fem.FarField's default)
+    calibrated = None
+    if world.rank == 0:
+        try:
+            calibrated = calibrate_band_weights(A, B, alpha_c, w0, keep, vary_c, vary_p,
+                                                w_max=1.0 / lattice)
+        except Exception as err:   # raised on every rank below
+            calibrated = err
+    if world.size > 1:
+        calibrated = world.bcast(calibrated, root=0)
+    if isinstance(calibrated, Exception):
+        raise calibrated
+    alpha_k, w, before, after = calibrated
     ps.stress_weight[:n] = w
     centres = cKDTree(pts[cells].mean(axis=1))
 

@@ -32,15 +32,26 @@ def check_neighbour_count(scene):
                          f"{NEIGHBOUR_LIMIT}: give a smoothing_ratio near 1.2 and a skin below 1")
 
 
-#: Memory a particle takes [bytes] on the first rank (or alone): the coupled crater scene
-#: with gravity peaks in its coupled geostatic start, which that rank solves, at about 40 kB
-#: a particle beyond the interpreter's 0.14 GB (0.82 GB at 18,540 particles, 1.74 GB at
-#: 39,585; docs/coupling.md), the SPH-only pounder at 8.3 kB (223 MiB at 27,000); with a
-#: quarter more for what was not measured
-BYTES_PER_PARTICLE = {"coupled": 50e3, "sph": 10e3}
-#: ... and on each other rank of an mpirun, which builds the whole model but takes the
-#: start's answer from the first (0.65 GB and 1.22 GB at the same sizes: about 29 kB)
-BYTES_PER_PARTICLE_OTHER_RANKS = {"coupled": 37e3, "sph": 10e3}
+#: Memory a particle takes [bytes] on the first rank (or alone), at BYTES_AT particles: the
+#: coupled crater scene with gravity peaks in the coupled geostatic start, which that rank
+#: solves; measured beyond the interpreter's 0.14 GB: 37 kB a particle at 18,540 (0.82 GB),
+#: 40 kB at 39,585 (1.74 GB), 82 kB at 208,000 (17.1 GB, 48 mm): the sparse factors and
+#: blocks fill in faster than the particles grow, as n^BYTES_GROWTH (fitted to the last two);
+#: with a tenth more. The SPH-only pounder takes 8.3 kB (223 MiB at 27,000).
+BYTES_PER_PARTICLE = {"coupled": 45e3, "sph": 10e3}
+BYTES_AT = 4e4
+BYTES_GROWTH = {"coupled": 0.43, "sph": 0.0}
+#: ... and on each other rank of an mpirun, which builds the whole model but takes the band
+#: calibration's and the start's answers from the first: 23 kB at 39,585 (1.05 GB), 19.5
+#: kB at 208,000 (4.2 GB)
+BYTES_PER_PARTICLE_OTHER_RANKS = {"coupled": 25e3, "sph": 10e3}
+
+
+def bytes_per_particle(kind, n):
+    """The first rank's memory a particle [bytes] for n particles (BYTES_PER_PARTICLE)."""
+    return BYTES_PER_PARTICLE[kind] * max(1.0, n / BYTES_AT) ** BYTES_GROWTH[kind]
+
+
 #: beyond this many particles a run is refused whatever the memory (at 10 us a particle
 #: and step it would take hours a step)
 PARTICLE_LIMIT = 1e8
@@ -126,7 +137,8 @@ def check_particle_count(scene):
     # every rank builds all the particles before it keeps its own (coupling/distributed.py)
     ranks = ranks_on_this_machine()
     lattice_bytes = lattice * dim * 8 * (dim + 2)
-    need = (max(n * BYTES_PER_PARTICLE[kind], lattice_bytes)
+    first = bytes_per_particle(kind, min(n, PARTICLE_LIMIT))
+    need = (max(n * first, lattice_bytes)
             + (ranks - 1) * max(n * BYTES_PER_PARTICLE_OTHER_RANKS[kind], lattice_bytes))
     have = available_memory()
     if not (n <= PARTICLE_LIMIT and need <= have):
@@ -136,7 +148,7 @@ def check_particle_count(scene):
                 "(every rank builds all the particles)" if ranks > 1 else "")
         raise SceneError(
             f"sph.spacing: {dx:g} m would fill the bodies with about {n:.3g} particles, some "
-            f"{_gb(need)} at {BYTES_PER_PARTICLE[kind] / 1e3:g} kB a particle ({what}){each}, more "
+            f"{_gb(need)} at {first / 1e3:.3g} kB a particle ({what}){each}, more "
             + (f"than the {PARTICLE_LIMIT:.0e} particles a run may have"
                if not n <= PARTICLE_LIMIT else f"than the {_gb(have)} of this machine's memory")
             + ": give a coarser spacing or smaller bodies")

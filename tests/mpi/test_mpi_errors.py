@@ -75,20 +75,21 @@ def test_the_particle_guard_counts_every_rank_on_the_machine(tmp_path, scene_pat
     from core.errors import SceneError
     from coupling.bodies import estimate_body_particles
     from coupling.scene import load_scene
-    from coupling.capacity import BYTES_PER_PARTICLE, BYTES_PER_PARTICLE_OTHER_RANKS, available_memory
+    from coupling.capacity import (BYTES_PER_PARTICLE_OTHER_RANKS, available_memory,
+                                   bytes_per_particle)
     have, n = available_memory(), 0
     other = BYTES_PER_PARTICLE_OTHER_RANKS["coupled"]
-    for spacing in (150, 100, 75, 60, 48, 42, 36, 30, 26):
+    for spacing in (150, 100, 75, 60, 48, 47, 46, 45, 44, 42, 36, 30, 26):
         try:   # serial: refused only beyond all of the memory
             scene = load_scene(scene_path("dr_crater"), [f"sph.spacing={spacing}"])
         except SceneError:
             break
         n = sum(estimate_body_particles(b, 3, scene.sph.spacing)[0] for b in scene.bodies)
-        if n * (BYTES_PER_PARTICLE["coupled"] + other) > have:
+        if n * (bytes_per_particle("coupled", n) + other) > have:
             break
     else:
         spacing = None
-    if spacing is None or n * (BYTES_PER_PARTICLE["coupled"] + other) <= have:
+    if spacing is None or n * (bytes_per_particle("coupled", n) + other) <= have:
         pytest.skip("no spacing that fits one rank but not two")
     r = mpirun(["check", scene_path("dr_crater"), "--set", f"sph.spacing={spacing}"], mpi_env,
                tmp_path)

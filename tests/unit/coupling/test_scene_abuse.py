@@ -161,11 +161,11 @@ def test_a_spacing_that_would_allocate_terabytes_is_refused(tmp_path, dr_crater)
     """sph.spacing = 0.001 mm: 'broadcast dimensions too large' in the lattice."""
     refused(tmp_path, dr_crater, ["sph.spacing=0.001"],
             "sph.spacing: 1e-06 m would fill the bodies with about 1.22e+19 particles",
-            "at 50 kB a particle (a coupled run)", "particles a run may have")
+            "kB a particle (a coupled run)", "particles a run may have")
 
 
 def test_a_spacing_beyond_this_machines_memory_is_refused(tmp_path, dr_crater):
-    """10 mm: some 2e7 particles, 1 TB at 50 kB each."""
+    """10 mm: some 2e7 particles, several TB (coupling/capacity.py's bytes a particle)."""
     refused(tmp_path, dr_crater, ["sph.spacing=10"], "sph.spacing: 0.01 m would fill",
             "of this machine's memory")
 

@@ -24,7 +24,8 @@ Measured (the shipped scene: kernel-gradient correction of L and of the momentum
 artificial stress epsilon = 0.3, n = 4):
 
     H/dx   particles   T / T_EB   energy drift   wall
-    5        260        1.229        1.2e-5       50-82 s (0.6 s)
+    5        260        1.229        1.2e-5       50-82 s (0.6 s); 15 s since the shape
+                                                   matrices' inverses are closed-form
     10      1040        1.086        4.0e-6       150 s (0.26 s), 336 s (0.6 s)
     20      4160        1.045        1.1e-6       927-949 s (0.26 s)
 
