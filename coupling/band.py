@@ -167,7 +167,7 @@ class BandSpread:
 
     def held_accelerations(self, ps, index):
         """(rows, masses, accelerations) of the band particles in this rank's cells, their
-        owners' dv/dt (one MPI_Alltoallv): what band_nodal_forces takes."""
+        owners' dv/dt (one exchange, sph.halo.alltoallv): what band_nodal_forces takes."""
         from sph.halo import alltoallv
         send = ps.dv_dt[index[self.order]]
         got = alltoallv(self.comm, send, self.from_holders, self.to_owners)

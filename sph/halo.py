@@ -13,11 +13,11 @@
   a halo particle is evaluated by each of its two ranks for its own particle (the rates'
   one-sided columns, sph/rates.py), so the two halves are equal and opposite to round-off.
   Mirror ghosts are made on each rank from its own particles and its halo.
-- Each step the fields the pair sweeps read are sent by one MPI_Alltoallv each time:
-  SpreadOverRanks sends, after the drift, those the last step changed after their last
-  HaloRefresh (x and v in the shipped plans; all of them when the halo is new), and each
-  HaloRefresh those a stage of the step has changed before a stage that reads them of its
-  neighbours.
+- Each step the fields the pair sweeps read are sent in one exchange each time (alltoallv,
+  point to point with the neighbour ranks). SpreadOverRanks sends, after the drift, those
+  the last step changed after their last HaloRefresh (x and v in the shipped plans; all of
+  them when the halo is new), and each HaloRefresh those a stage of the step has changed
+  before a stage that reads them of its neighbours.
 - Migration: at each neighbour rebuild (a decision all ranks take together) a particle
   outside its rank's box moves, with its whole state and its global id, to the rank whose
   box holds it; the boxes are cut again when the busiest rank has `imbalance_limit` times
