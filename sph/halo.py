@@ -235,10 +235,11 @@ def alltoallv(comm, send, send_counts, recv_counts, recv=None):
     sd = np.concatenate([[0], np.cumsum(sc)[:-1]]).astype(np.int64)
     rd = np.concatenate([[0], np.cumsum(rc)[:-1]]).astype(np.int64)
     me = comm.rank
-    requests = [comm.Irecv(recv[rd[r]: rd[r] + rc[r]], source=r, tag=_EXCHANGE_TAG)
-                for r in range(comm.size) if r != me and rc[r] > 0]
-    requests += [comm.Isend(send[sd[r]: sd[r] + sc[r]], dest=r, tag=_EXCHANGE_TAG)
-                 for r in range(comm.size) if r != me and sc[r] > 0]
+    # the peers only (a loop over every rank of a large run would cost more than a message)
+    requests = [comm.Irecv(recv[rd[r]: rd[r] + rc[r]], source=int(r), tag=_EXCHANGE_TAG)
+                for r in np.flatnonzero(rc) if r != me]
+    requests += [comm.Isend(send[sd[r]: sd[r] + sc[r]], dest=int(r), tag=_EXCHANGE_TAG)
+                 for r in np.flatnonzero(sc) if r != me]
     if sc[me] != rc[me]:
         raise ValueError(f"rank {me} sends itself {sc[me]} values but expects {rc[me]}")
     recv[rd[me]: rd[me] + rc[me]] = send[sd[me]: sd[me] + sc[me]]
