@@ -76,7 +76,7 @@ def measure(scene_path, sets, steps):
     from coupling.distributed import distributed_plan
     from coupling.effects import MIRRORS, _planes, _skin, _kernel
     from coupling.scene import load_scene
-    from sph.halo import SpreadOverRanks
+    from sph.halo import HaloRefresh, SpreadOverRanks, particle_field
     from sph.kernels import SUPPORT_RATIO
 
     scene = load_scene(scene_path, sets)
@@ -96,12 +96,12 @@ def measure(scene_path, sets, steps):
     sph_seconds = sum(sim.stage_seconds.values()) - ff_seconds - source_seconds
     nodes = sim.far_field.num_owned_nodes if sim.far_field is not None else 0
     points, normals, _ = _planes(scene, MIRRORS)
-    reach = SUPPORT_RATIO[_kernel(scene)] * float(ps.h[:n].max()) + _skin(scene)
     spread = SpreadOverRanks(SUPPORT_RATIO[_kernel(scene)], _skin(scene), points, normals)
+    reach = spread.support_ratio * float(ps.h[:n].max()) + spread.skin   # as _halo_lists's
     refreshes = [st.names for st in distributed_plan(sim.plan, spread).stages
-                 if type(st).__name__ == "HaloRefresh"]
-    width = sum(int(np.prod(getattr(ps, f).shape[1:])) for names in refreshes + [spread.step_fields]
-                for f in names)
+                 if isinstance(st, HaloRefresh)]
+    width = sum(int(np.prod(particle_field(ps, f).shape[1:]))
+                for names in refreshes + [spread.step_fields] for f in names)
     band = int(np.count_nonzero(~ps.free[:n]))
     node_estimate = None
     if scene.far_field is not None:
@@ -111,8 +111,7 @@ def measure(scene_path, sets, steps):
                 exchanges=len(refreshes) + 1, bytes_per_halo=8 * width, steps=steps, wall=wall,
                 cost_weight=sph_seconds / (steps * weight.sum()),
                 cost_node=ff_seconds / (steps * max(nodes, 1)),
-                cost_source=source_seconds / (steps * n),
-                sph_seconds=sph_seconds, ff_seconds=ff_seconds)
+                cost_source=source_seconds / (steps * n))
 
 
 def scene_halos(m, parts=(2, 4, 8, 16, 32, 64)):
